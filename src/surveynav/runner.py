@@ -67,6 +67,13 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     engine = Engine(dataset.engine_config(**overrides), strategy)
     start = 0
     init = dataset.config.initial
+    arrivals = getattr(dataset, "arrivals", None)
+    if arrivals is not None:  # a daemon's log: fed as the daemon fed it (surveynav.livefeed)
+        began = time.perf_counter()
+        solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
+        return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
+                         duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
+                         strategy=strategy, history=engine.history)
     if init is not None:
         engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll, init.pitch,
                           init.heading)
@@ -113,6 +120,19 @@ def feed_in_time_order(engine, imu, gnss=(), wheel=(), odometer=(), *, start: in
         if on_progress is not None and (k - start) % PROGRESS_CHUNK == PROGRESS_CHUNK - 1:
             on_progress(PROGRESS_CHUNK)
     return out
+
+
+def _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer) -> list[Solution]:
+    from .livefeed import Kind, LiveFeed, feed_in_arrival_order
+
+    keep = [(k, r) for k, r in arrivals
+            if k is None or (k is Kind.GNSS and not _in_windows(r.t - t0, gnss_outages))
+            or (k is not Kind.GNSS and use_odometer)]
+    init = dataset.config.initial
+    initial = None if init is None else (init.lat, init.lon, init.h, init.vel_ned, init.roll,
+                                         init.pitch, init.heading)
+    feed = LiveFeed(engine, dataset.feed_window_s, dataset.feed_checkpoint_s)
+    return feed_in_arrival_order(feed, keep, initial)
 
 
 def _loop(engine, imu, start, gnss, wheel, odo, progress) -> list[Solution]:

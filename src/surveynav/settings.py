@@ -130,7 +130,7 @@ class LogSection:
 
 @dataclass(frozen=True, slots=True)
 class DaemonSettings:
-    reorder_window_s: float  # s, the longest a sample waits for slower sensors
+    reorder_window_s: float  # s of GPS time a measurement may lag the IMU and still be merged
     sensor_wait_s: float  # s, wait for all sensors at start-up before going on without some
     sensor_timeout_s: float  # s, silence after which a sensor counts as lost
     reopen_min_s: float  # s, first retry of a vanished device
@@ -276,7 +276,7 @@ def _log(s: TomlSection) -> LogSection:
 
 
 def _daemon(s: TomlSection) -> DaemonSettings:
-    out = DaemonSettings(s.float("reorder_window_s", 0.25, positive=True, max=2.0),
+    out = DaemonSettings(s.float("reorder_window_s", 1.0, positive=True, max=5.0),
                          s.float("sensor_wait_s", 30.0, min=0.0),
                          s.float("sensor_timeout_s", 1.0, positive=True),
                          s.float("reopen_min_s", 0.5, positive=True),

@@ -61,7 +61,6 @@ def test_engine_fed_in_time_order(drive):
         pipe.on_bytes(name, raw, host_ns)
         if name == "gnss":
             pipe.on_idle(name, host_ns)
-    pipe.drain()
     times = [t for _, t in engine.calls]
     assert times == sorted(times)
     kinds = [k for k, _ in engine.calls]
@@ -94,7 +93,6 @@ def test_garbage_duplicates_and_shuffles_never_raise(drive):
         noisy[i], noisy[i + 1] = noisy[i + 1], noisy[i]
     for host_ns, name, raw in noisy:
         pipe.on_bytes(name, raw, host_ns)
-    pipe.drain()
     times = [t for _, t in engine.calls]
     assert times == sorted(times)
     h = pipe.health

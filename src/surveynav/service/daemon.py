@@ -102,7 +102,6 @@ class Daemon:
         self._stop: asyncio.Event | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._idle: dict[str, asyncio.TimerHandle] = {}
-        self._merge_timer: asyncio.TimerHandle | None = None
         self.last_status: dict | None = None
         self._engine_mode: NavMode | None = None
         self._startup_reported = False
@@ -167,7 +166,6 @@ class Daemon:
             self.pps_source.stop(0.5)
         if self.ntrip is not None:
             self.ntrip.stop(0.5)
-        self.pipeline.drain()
         self._publish_status()
         for out in self.outputs:
             try:
@@ -234,7 +232,6 @@ class Daemon:
         self.pipeline.on_bytes(name, raw, host_ns)
         if name == "gnss":
             self._arm_idle(name)
-        self._arm_merge_timer()
 
     def _arm_idle(self, name: str) -> None:
         old = self._idle.pop(name, None)
@@ -246,7 +243,6 @@ class Daemon:
     def _on_idle(self, name: str) -> None:
         self._idle.pop(name, None)
         self.pipeline.on_idle(name, time.monotonic_ns())
-        self._arm_merge_timer()
 
     def _on_pps(self, edge: PpsEdge) -> None:
         self.pipeline.on_pps(edge)
@@ -257,18 +253,6 @@ class Daemon:
             gnss.write(frame)
         if self.rawlog is not None:
             self.rawlog.write_raw("rtcm", time.monotonic_ns(), [], frame)
-
-    def _arm_merge_timer(self) -> None:
-        deadline = self.pipeline.next_deadline()
-        if deadline is None or self._merge_timer is not None:
-            return
-        delay = max(0.0, deadline - time.monotonic())
-        self._merge_timer = self._loop.call_later(delay, self._merge_due)
-
-    def _merge_due(self) -> None:
-        self._merge_timer = None
-        self.pipeline.pump()
-        self._arm_merge_timer()
 
     # -- solutions and status ------------------------------------------------------------------
     def _current_mode(self) -> NavMode:

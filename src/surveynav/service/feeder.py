@@ -139,7 +139,7 @@ def bench_config(folder, *, rate_hz: float, gnss: bool, align_s: float, message_
     link = str(folder / "ttyGNSS") if gnss else None
     gnss_part = (f'[gnss]\ndevice = "{link}"\nrate_hz = 1.0\nend_sentence = "ZDA"\n'
                  "lever_arm_m = [0.3, -0.1, -1.2]\n") if gnss else ""
-    text = (f'[daemon]\nreorder_window_s = 0.25\n[imu]\nprotocol = "ch10"\nport = {udp}\n'
+    text = (f'[daemon]\n[imu]\nprotocol = "ch10"\nport = {udp}\n'
             f'message_map = "{message_map}"\nrate_hz = {rate_hz}\n{gnss_part}'
             f"[filter]\nalign_s = {align_s}\n[publish]\nendpoint = \"{endpoint}\"\n"
             f'[log]\nenabled = {"true" if log else "false"}\ndirectory = "{folder}/runs"\n'
@@ -200,10 +200,10 @@ def record_log_offline(drive: SimDrive, settings, folder) -> "Path":
     tk = TimeKeeper(use_pps=False)
     channels = build_channels(settings)
     stamps = {n: Stamping(c.kind, tk.host, 100.0, 0.0) for n, c in channels.items()}
-    pipe = Pipeline(channels, stamps, tk, _NullEngine(), 1e9, lambda sol: None, log,
+    pipe = Pipeline(channels, stamps, tk, _NullEngine(), settings.daemon.reorder_window_s,
+                    lambda sol: None, log,
                     nominal_hz={"imu": settings.imu.rate_hz, "gnss": 1.0, "wheel": 50.0})
     for host_ns, name, raw in events:
         pipe.on_bytes(name, raw, host_ns)
-    pipe.drain()
     log.close(timeout=120.0)
     return log.path

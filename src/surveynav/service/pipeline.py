@@ -2,7 +2,9 @@
 
 :class:`Pipeline` is driven by the daemon's callbacks (and directly by tests and benchmarks):
 ``on_bytes(sensor, raw, host_ns)`` for every read, ``on_idle(sensor)`` when a line goes quiet,
-``on_pps(edge)`` for every PPS edge, ``pump()`` to release what the merge allows. It logs each
+``on_pps(edge)`` for every PPS edge. Each sample goes to the engine as soon as it is parsed and
+stamped (:class:`~surveynav.livefeed.LiveFeed`: no waiting; a measurement older than the engine's
+time rewinds it, so the engine's state is that of the time-ordered feed). It logs each
 read with the stamps of the records parsed from it (see :mod:`.rawlog`) before anything else, so
 that the log is complete even when the engine rejects a sample. Nothing here raises on bad
 input: bad frames are counted by the parsers, late and duplicate samples by the merge.
@@ -10,24 +12,22 @@ input: bad frames are counted by the parsers, late and duplicate samples by the 
 
 from __future__ import annotations
 
-import bisect
 import logging
 import math
 import time
 from typing import Callable
 
+from ..livefeed import Kind as FeedKind
+from ..livefeed import LiveFeed
 from ..types import GnssFix, NavMode, OdometerSpeed, PpsEdge, Solution
 from .health import SensorHealth
-from .merge import Outcome, ReorderBuffer
+from .merge import ArrivalCheck, Outcome
 from .rawlog import ChunkFlag, RawFlag, RawLog
+from .recipe import FEED_CHECKPOINT_S
 from .sensors import Channel, Kind, Sample, Stamping
 from .timing import TimeKeeper
 
 log = logging.getLogger(__name__)
-
-def _time(record) -> float:
-    return record.t
-
 
 _FLAG = {Outcome.ACCEPTED: RawFlag.NONE, Outcome.LATE: RawFlag.LATE,
          Outcome.DUPLICATE: RawFlag.DUPLICATE}
@@ -42,7 +42,8 @@ class Pipeline:
     stampings : sensor name -> its live :class:`~.sensors.Stamping`.
     timekeeper : the host clock (fed from GNSS fixes and PPS edges).
     engine : a :class:`surveynav.nav.engine.Engine` (or anything with its methods).
-    window_s : the merge's longest wait, s.
+    window_s : the reordering window, s of GPS time: a measurement up to this much older than
+        the newest IMU sample is still merged in time order (by a rewind), an older one is late.
     on_solution : called with every Solution the engine returns.
     rawlog : where reads, PPS edges and clock updates are logged (None: not logged).
     initial : ``(lat, lon, h, vel_ned, roll, pitch, heading)`` to start from instead of aligning.
@@ -60,10 +61,8 @@ class Pipeline:
         self.rawlog = rawlog
         self.initial = initial
         rates = nominal_hz or {}
-        self.merge: ReorderBuffer[Sample] = ReorderBuffer(
-            window_s, {n: 1.0 / rates.get(n, 10.0) for n in channels},
-            primary=next(n for n, c in channels.items() if c.kind is Kind.IMU),
-            epoch_locked=tuple(n for n, c in channels.items() if c.kind is Kind.GNSS))
+        self.merge = ArrivalCheck(primary=next(n for n, c in channels.items() if c.kind is Kind.IMU))
+        self.feed = LiveFeed(engine, window_s, FEED_CHECKPOINT_S)
         self.health = {n: SensorHealth(n, rates.get(n, 0.0)) for n in channels}
         self.last_fix: GnssFix | None = None
         self.last_solution: Solution | None = None
@@ -71,7 +70,6 @@ class Pipeline:
         self.engine_errors = 0
         self.init_t: float | None = None
         self.ever_synced = False
-        self._pending: tuple[list, list, list] = ([], [], [])  # GNSS, wheel, odometer
 
     # -- input -------------------------------------------------------------------------------
     def on_bytes(self, name: str, raw: bytes, host_ns: int) -> None:
@@ -112,8 +110,10 @@ class Pipeline:
                 stamps.append((math.nan, RawFlag.UNSTAMPED))
                 continue
             self.ever_synced = True
-            sample = channel.sample(rec, t)
-            outcome = self.merge.push(name, t, sample, now)
+            outcome = self.merge.push(name, t)
+            if outcome is Outcome.ACCEPTED and not self._feed(channel.sample(rec, t)):
+                self.merge.refused()
+                outcome = Outcome.LATE
             if outcome is Outcome.LATE:
                 health.late += 1
             elif outcome is Outcome.DUPLICATE:
@@ -126,64 +126,40 @@ class Pipeline:
             health.missed = missed
         if self.rawlog is not None and (raw or records or flags):
             self.rawlog.write_raw(name, host_ns, stamps, raw, flags)
-        self.pump(now)
 
     # -- output ------------------------------------------------------------------------------
-    def pump(self, now: float | None = None) -> None:
-        """Feed the engine everything the merge releases."""
-        for _name, sample in self.merge.pop_ready(time.monotonic() if now is None else now):
-            self._feed(sample)
-
-    def drain(self) -> None:
-        for _name, sample in self.merge.drain():
-            self._feed(sample)
-
-    def _feed(self, sample: Sample) -> None:
-        """Measurements wait in time order for the IMU sample whose time passes them and are then
-        added GNSS first, then wheel, then odometer, exactly as the offline runner adds them: the
-        live solutions and those of ``surveynav process`` on the log are the same numbers."""
+    def _feed(self, sample: Sample) -> bool:
+        """Into the live feed; False if a measurement is behind the window (late)."""
         if sample.kind is Kind.GNSS:
             self.last_fix = sample.record
-            bisect.insort(self._pending[0], sample.record, key=_time)
-        elif sample.kind is Kind.WHEEL:
-            queue = self._pending[2 if isinstance(sample.record, OdometerSpeed) else 1]
-            bisect.insort(queue, sample.record, key=_time)
-        elif self.initial is not None and self.init_t is None:
+            return self.feed.measurement(FeedKind.GNSS, sample.record)
+        if sample.kind is Kind.WHEEL:
+            kind = FeedKind.ODOMETER if isinstance(sample.record, OdometerSpeed) else FeedKind.WHEEL
+            return self.feed.measurement(kind, sample.record)
+        if self.initial is not None and self.init_t is None:
             self._initialize(sample.t)
-        else:
-            self._step(sample)
-
-    def _step(self, sample: Sample) -> None:
-        engine, t = self.engine, sample.t
-        try:
-            for add, queue in zip((engine.add_gnss, engine.add_wheel, engine.add_odometer),
-                                  self._pending):
-                n = 0
-                while n < len(queue) and queue[n].t <= t:
-                    add(queue[n])
-                    n += 1
-                del queue[:n]
-            sol = engine.add_imu(sample.record)
-        except Exception:  # an engine error on one sample is counted, never fatal
+            return True
+        errors = self.feed.counters.engine_errors
+        sol = self.feed.imu(sample.record)
+        if self.feed.counters.engine_errors != errors:  # an engine error is counted, never fatal
             self.engine_errors += 1
             if self.engine_errors <= 10:
-                log.exception("engine failed at IMU t=%.3f", t)
-            return
+                log.error("engine failed at IMU t=%.3f: %r", sample.t, self.feed.last_error)
+            return True
         self.fed += 1
         if sol is not None:
             self.last_solution = sol
             self.on_solution(sol)
+        return True
 
     def _initialize(self, t: float) -> None:
         """Configured initial state: the engine starts at the first IMU epoch instead of aligning."""
         lat, lon, h, vel, roll, pitch, heading = self.initial
         self.engine.initialize(t, lat, lon, h, vel, roll, pitch, heading)
+        self.feed.start_at(t)
         self.init_t = t
         if self.rawlog is not None:
             self.rawlog.write_json("init", {"t_gps_s": t}, t)
-
-    def next_deadline(self) -> float | None:
-        return self.merge.next_deadline()
 
     @property
     def engine_mode(self) -> NavMode | None:

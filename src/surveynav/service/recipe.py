@@ -18,6 +18,9 @@ from ..settings import (GnssSettings, ImuProtocol, ImuSettings, Settings, Source
 from .sensors import Channel, GnssChannel, ImuChannel
 
 REPLAY_KEY = "surveynav.replay"
+#: s of GPS time between the live feed's checkpoints (surveynav.livefeed): a rewind re-integrates
+#: up to this much more than the measurement's lateness; a checkpoint costs ~0.15 ms
+FEED_CHECKPOINT_S = 0.1
 CONFIG_KEY = "surveynav.config"
 
 
@@ -41,6 +44,8 @@ def recipe(settings: Settings) -> dict:
                 "message_map_text": imu.message_map.read_text() if imu.message_map else None},
         "engine": engine_config_to_json(settings.engine),
         "initial": dataclasses.asdict(settings.initial) | {"mode": settings.initial.mode.value},
+        # the live feed's reordering window and checkpoint spacing: a replay rewinds as it did
+        "feed": {"window_s": settings.daemon.reorder_window_s, "checkpoint_s": FEED_CHECKPOINT_S},
     }
     if settings.gnss is not None:
         g = settings.gnss

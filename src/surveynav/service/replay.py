@@ -4,9 +4,10 @@ Every sensor read was logged with the GPS stamps and merge outcomes of the recor
 parser made of it (:mod:`.rawlog`). Here fresh parsers, built from the recipe in the log's
 metadata (:mod:`.recipe`), are fed the same bytes in the same order, so they produce the same
 records; each gets its logged stamp, and the ones the daemon fed to its engine (flag NONE) go into
-the Dataset. The Dataset's ``engine_config()`` is the run's own filter configuration. Since the
-daemon feeds its engine in the order the offline runner does (:mod:`.pipeline`), ``surveynav
-process FILE.mcap`` reproduces the published solutions exactly.
+the Dataset. The Dataset's ``engine_config()`` is the run's own filter configuration. The Dataset
+also keeps the accepted samples in their arrival order (``arrivals``) with the live feed's window:
+``run_engine`` then feeds them as the daemon did (:func:`surveynav.livefeed.feed_in_arrival_order`,
+rewinds included), so ``surveynav process FILE.mcap`` reproduces the published solutions exactly.
 
 The simulator's truth, when the log has a ``truth`` channel (the demo writes one), becomes the
 Dataset's truth, so ``process`` evaluates against it. A truncated log (crash, power loss) is
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..dataset import Dataset, DatasetConfig, InitialState, InitMode, OdometerFile
 from ..errors import DatasetError
+from ..livefeed import Kind as FeedKind
 from ..settings import engine_config_from_json
 from ..types import ImuSample, OdometerSpeed, WheelTicks
 from .rawlog import RAW_ENCODING, ChunkFlag, RawFlag, decode_raw, read_messages, read_metadata
@@ -39,6 +41,11 @@ class McapDataset(Dataset):
 
     recorded_engine: dict | None = None
     mismatches: int = 0  # reads whose record count differed from the logged stamps
+    #: the accepted samples as the live feed got them, ``(FeedKind or None for IMU, record)``;
+    #: None for logs written before the live feed (their accepted samples were time-ordered)
+    arrivals: list | None = None
+    feed_window_s: float = 0.25  # s, the live feed's reordering window
+    feed_checkpoint_s: float = 0.1  # s, its checkpoint spacing
 
     def engine_config(self, **overrides):
         return dataclasses.replace(engine_config_from_json(self.recorded_engine), **overrides)
@@ -54,6 +61,7 @@ class _Collected:
     motion_start_t: float | None = None
     init_t: float | None = None
     mismatches: int = 0
+    arrivals: list = dataclasses.field(default_factory=list)
 
 
 def load_mcap_dataset(path: str | Path) -> McapDataset:
@@ -69,11 +77,15 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     if not got.imu:
         raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
-        lst.sort(key=lambda r: r.t)  # stable: the live merge's order
+        lst.sort(key=lambda r: r.t)  # stable: the arrival order on equal times
+    feed = recipe.get("feed")
     return McapDataset(
         imu=got.imu, gnss=got.gnss, wheel=got.wheel or None, odometer=got.odometer or None,
         truth=_truth(got.truth), config=_dataset_config(recipe, got), folder=None,
-        recorded_engine=recipe["engine"], mismatches=got.mismatches)
+        recorded_engine=recipe["engine"], mismatches=got.mismatches,
+        arrivals=got.arrivals if feed else None,
+        feed_window_s=feed["window_s"] if feed else 0.25,
+        feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1)
 
 
 def _collect(path: Path, channels: dict) -> _Collected:
@@ -103,12 +115,17 @@ def _replay_read(ch, rec, got: _Collected) -> None:
         s = ch.sample(record, t).record
         if ch.kind is Kind.IMU:
             got.imu.append(s)
+            kind = None
         elif ch.kind is Kind.GNSS:
             got.gnss.append(s)
+            kind = FeedKind.GNSS
         elif isinstance(s, OdometerSpeed):
             got.odometer.append(s)
+            kind = FeedKind.ODOMETER
         else:
             got.wheel.append(s)
+            kind = FeedKind.WHEEL
+        got.arrivals.append((kind, s))
 
 
 def _add_truth(got: _Collected, msg: dict) -> None:

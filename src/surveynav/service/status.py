@@ -100,7 +100,7 @@ def status_message(daemon) -> dict:
     sol = pipe.last_solution
     t = sol.t if sol is not None else None
     week, sow = gps_week_sow(t) if t is not None else (None, None)
-    m = pipe.merge.counters
+    m, f = pipe.merge.counters, pipe.feed.counters
     return {
         "t_gps_s": t, "gps_week": week, "gps_sow_s": sow,
         "unix_time_s": time.time(),
@@ -112,7 +112,8 @@ def status_message(daemon) -> dict:
         "corrections": _corrections(daemon),
         "filter": _filter(pipe, daemon.mode.mode),
         "merge": {"late": m.late, "duplicate": m.duplicate, "out_of_order": m.out_of_order,
-                  "released_by_timeout": m.released_by_timeout, "waiting": len(pipe.merge)},
+                  "released_by_timeout": 0, "waiting": len(pipe.feed),
+                  "rewinds": f.rewinds, "refed_imu_samples": f.refed},
         "publish": {"endpoint": daemon.publisher.bound, "sent": daemon.publisher.sent,
                     "dropped": daemon.publisher.dropped},
         "log": _log(daemon.rawlog),

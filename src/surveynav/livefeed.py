@@ -1,0 +1,226 @@
+"""Feed the engine in arrival order, never waiting, with the state of the time-ordered feed.
+
+The engine wants each measurement added before the IMU sample whose time reaches it (the rule of
+:func:`surveynav.runner.feed_in_time_order`). Live, a GNSS fix arrives 50-200 ms after its epoch,
+when the IMU samples of that interval have already been integrated and their solutions published.
+Holding every IMU sample back until no slower sensor can still deliver something earlier costs
+that latency on every published solution; instead :class:`LiveFeed` steps the engine on each IMU
+sample at once and, when a measurement turns out to be older than the engine's time, *rewinds*:
+
+* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine and of
+  the measurements waiting for their IMU sample, and a journal of what it was fed since;
+* a measurement at time t <= the engine's time restores the newest checkpoint before t, inserts
+  the measurement, and re-feeds the journal from there (checkpoints after it are taken again);
+  the re-fed solutions are not returned: they were published already, as predictions;
+* checkpoints older than ``horizon_s`` before the newest IMU sample are dropped; a measurement
+  older than every checkpoint is *late* and refused.
+
+So after every call the engine is exactly (to the bit) the engine the offline time-ordered feed
+of the same accepted samples would have at that point; only the solutions published between a
+measurement's time and its arrival were computed without it. The decisions depend on the order
+of the calls alone, never on a clock: a replay of a log in its recorded order reproduces the
+published solutions exactly (:func:`feed_in_arrival_order`).
+"""
+
+from __future__ import annotations
+
+import bisect
+import copy
+import enum
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+from .types import Solution
+
+
+class Kind(enum.IntEnum):
+    """Measurement kinds, in the order they are added before one IMU sample (the offline rule)."""
+
+    GNSS = 0
+    WHEEL = 1
+    ODOMETER = 2
+
+
+_IMU = -1  # journal tag of an IMU sample
+_ADD = {Kind.GNSS: "add_gnss", Kind.WHEEL: "add_wheel", Kind.ODOMETER: "add_odometer"}
+
+
+def _time(record) -> float:
+    return record.t
+
+
+@dataclass(slots=True)
+class FeedCounters:
+    rewinds: int = 0  # measurements that sent the engine back to a checkpoint
+    refed: int = 0  # IMU samples integrated again after a rewind
+    late: int = 0  # measurements older than every checkpoint: refused
+    engine_errors: int = 0  # IMU samples the engine raised on (skipped)
+
+
+@dataclass(slots=True)
+class _Checkpoint:
+    t: float  # GPS s of the IMU sample just fed
+    journal_len: int
+    engine: object  # a deep copy
+    pending: tuple[list, list, list]
+    history_len: int
+
+
+class LiveFeed:
+    """An engine fed in arrival order (see the module docstring).
+
+    Parameters
+    ----------
+    engine : a :class:`surveynav.nav.engine.Engine` (anything with ``add_imu``, ``add_gnss``,
+        ``add_wheel``, ``add_odometer`` and an optional ``history`` list).
+    horizon_s : s of GPS time behind the newest IMU sample within which measurements are still
+        merged in time order.
+    checkpoint_s : s of GPS time between checkpoints (a rewind re-feeds up to this much more).
+    """
+
+    def __init__(self, engine, horizon_s: float, checkpoint_s: float = 0.1) -> None:
+        if not (horizon_s > 0.0 and checkpoint_s > 0.0):
+            raise ValueError(f"horizon_s and checkpoint_s must be positive, not {horizon_s}, "
+                             f"{checkpoint_s}")
+        self.engine = engine
+        self.horizon_s = horizon_s
+        self.checkpoint_s = checkpoint_s
+        self.counters = FeedCounters()
+        self.last_error: BaseException | None = None
+        self.t = -math.inf  # GPS s of the newest IMU sample fed
+        self._pending: tuple[list, list, list] = ([], [], [])
+        self._journal: list[tuple[int, object]] = []
+        self._checkpoints: list[_Checkpoint] = []
+
+    def __len__(self) -> int:
+        """Measurements waiting for the IMU sample that reaches them."""
+        return sum(len(q) for q in self._pending)
+
+    def start_at(self, t: float) -> None:
+        """The engine was initialized at GPS time ``t`` (no IMU sample fed): measurements at or
+        before ``t`` are late from now on."""
+        self.t = t
+
+    # -- input -------------------------------------------------------------------------------
+    def measurement(self, kind: Kind, record) -> bool:
+        """Add a fix, wheel ticks or an odometer speed; False if it is late (refused)."""
+        if record.t > self.t:
+            self._queue(kind, record)
+            return True
+        cps = self._checkpoints
+        i = bisect.bisect_left([c.t for c in cps], record.t) - 1  # newest with c.t < record.t
+        if i < 0:
+            self.counters.late += 1
+            return False
+        self._rewind(i, kind, record)
+        return True
+
+    def imu(self, sample) -> Solution | None:
+        """Step the engine on one IMU sample (after ``self.t``); its Solution, None while the
+        engine aligns or if it raised (counted, ``last_error``)."""
+        return self._step(sample, refeed=False)
+
+    # -- machinery ---------------------------------------------------------------------------
+    def _queue(self, kind: Kind, record) -> None:
+        bisect.insort(self._pending[kind], record, key=_time)
+        self._journal.append((kind, record))
+
+    def _step(self, sample, refeed: bool):
+        t = sample.t
+        engine = self.engine
+        self._journal.append((_IMU, sample))
+        for kind, queue in zip(Kind, self._pending):
+            n = 0
+            while n < len(queue) and queue[n].t <= t:
+                n += 1
+            if n:
+                add = getattr(engine, _ADD[kind])
+                for rec in queue[:n]:
+                    add(rec)
+                del queue[:n]
+        self.t = t
+        try:
+            sol = engine.add_imu(sample)
+        except Exception as exc:  # one bad sample must not stop the feed (counted)
+            self.counters.engine_errors += 1
+            self.last_error = exc
+            sol = None
+        if refeed:
+            self.counters.refed += 1
+        cps = self._checkpoints
+        if not cps or t >= cps[-1].t + self.checkpoint_s:
+            self._checkpoint(t)
+        return sol
+
+    def _checkpoint(self, t: float) -> None:
+        cps = self._checkpoints
+        cps.append(_Checkpoint(t, len(self._journal), self._copy(self.engine),
+                               tuple(list(q) for q in self._pending), self._history_len()))
+        # keep the newest checkpoint at or before the horizon, so that the horizon is covered
+        old = t - self.horizon_s
+        k = 0
+        while k + 1 < len(cps) and cps[k + 1].t <= old:
+            k += 1
+        if k:
+            cut = cps[k].journal_len
+            del cps[:k]
+            del self._journal[:cut]
+            for c in cps:
+                c.journal_len -= cut
+
+    def _rewind(self, i: int, kind: Kind, record) -> None:
+        self.counters.rewinds += 1
+        cp = self._checkpoints[i]
+        tail = self._journal[cp.journal_len:]
+        del self._journal[cp.journal_len:]
+        del self._checkpoints[i + 1:]
+        self._restore(cp)
+        self._queue(kind, record)
+        for tag, item in tail:
+            if tag == _IMU:
+                self._step(item, refeed=True)
+            else:
+                self._queue(tag, item)
+
+    def _copy(self, engine):
+        memo = {id(getattr(engine, "config", None)): getattr(engine, "config", None)}
+        hist = getattr(engine, "history", None)
+        if hist is not None:
+            memo[id(hist)] = hist  # shared, cut back on restore: copying it would be O(run)
+        return copy.deepcopy(engine, memo)
+
+    def _restore(self, cp: _Checkpoint) -> None:
+        fresh = self._copy(cp.engine)  # the checkpoint stays intact for a later rewind
+        vars(self.engine).clear()
+        vars(self.engine).update(vars(fresh))
+        hist = getattr(self.engine, "history", None)
+        if hist is not None:
+            del hist[cp.history_len:]
+        self._pending = tuple(list(q) for q in cp.pending)
+        self.t = cp.t
+
+    def _history_len(self) -> int:
+        hist = getattr(self.engine, "history", None)
+        return 0 if hist is None else len(hist)
+
+
+def feed_in_arrival_order(feed: LiveFeed, arrivals: Iterable[tuple[Kind | None, object]],
+                          initial: tuple | None = None) -> list[Solution]:
+    """Feed ``(kind, record)`` pairs (kind None: an IMU sample) in the given order, as the daemon
+    does; the solutions it would have published. ``initial`` ``(lat, lon, h, vel_ned, roll, pitch,
+    heading)``: the engine is started from it at the first IMU sample's time instead of aligning."""
+    out: list[Solution] = []
+    started = initial is None
+    for kind, rec in arrivals:
+        if kind is not None:
+            feed.measurement(kind, rec)
+        elif not started:
+            feed.engine.initialize(rec.t, *initial)
+            feed.start_at(rec.t)
+            started = True
+        elif rec.t > feed.t:
+            sol = feed.imu(rec)
+            if sol is not None:
+                out.append(sol)
+    return out

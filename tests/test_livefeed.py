@@ -1,0 +1,76 @@
+"""The live feed: samples in arrival order, each IMU sample stepped at once, late measurements
+merged by rewinding to a checkpoint. After all of it the engine must be bit for bit the engine of
+the time-ordered offline feed; a measurement behind the window is refused; a replay in the same
+order gives the same solutions."""
+
+import random
+
+import numpy as np
+import pytest
+
+from surveynav.dataset import dataset_from_drive
+from surveynav.livefeed import Kind, LiveFeed, feed_in_arrival_order
+from surveynav.nav.engine import Engine
+from surveynav.runner import feed_in_time_order
+from surveynav.sim.drive import simulate
+from surveynav.sim.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def data():
+    return dataset_from_drive(simulate(load_scenario("short"), 5, duration_s=150.0))
+
+
+def _arrivals(ds, gnss_lag_s, wheel_lag_s, rng):
+    """Every sample with an arrival time: IMU at once, fixes and wheel ticks late by the lags
+    (plus jitter), as a receiver that outputs NMEA after its epoch does."""
+    ev = [(s.t, 1, None, s) for s in ds.imu]
+    ev += [(f.t + gnss_lag_s + rng.uniform(0, 0.05), 0, Kind.GNSS, f) for f in ds.gnss]
+    ev += [(w.t + wheel_lag_s + rng.uniform(0, 0.004), 0, Kind.WHEEL, w) for w in ds.wheel]
+    ev.sort(key=lambda e: (e[0], e[1]))
+    return [(k, r) for _, _, k, r in ev]
+
+
+def _engine(ds):
+    return Engine(ds.engine_config(record_history=True))
+
+
+def test_late_measurements_give_the_offline_engine_bit_for_bit(data):
+    offline = _engine(data)
+    ref = feed_in_time_order(offline, data.imu, data.gnss, data.wheel)
+    live = _engine(data)
+    feed = LiveFeed(live, horizon_s=0.5, checkpoint_s=0.1)
+    published = feed_in_arrival_order(feed, _arrivals(data, 0.08, 0.003, random.Random(1)))
+    assert feed.counters.rewinds > len(data.gnss) * 0.9  # every fix arrived after its epoch
+    assert feed.counters.late == 0 and feed.counters.engine_errors == 0
+    assert np.array_equal(live._filter.P, offline._filter.P)
+    for name in ('t', 'h', '_c', '_p', '_v'):
+        assert getattr(live.nav, name) == getattr(offline.nav, name), name
+    assert live.stats == offline.stats
+    assert len(live.history) == len(offline.history)
+    for a, b in zip(live.history, offline.history):
+        assert a.t == b.t and np.array_equal(a.p_post, b.p_post)
+    # one solution per IMU sample, published when it arrived; the ones computed before a fix
+    # arrived are predictions, all others are the offline ones exactly
+    assert [s.t for s in published] == [s.t for s in ref]
+    same = sum(p == r for p, r in zip(published, ref))
+    assert 0.5 * len(ref) < same < len(ref)
+
+
+def test_a_measurement_behind_the_window_is_refused(data):
+    feed = LiveFeed(_engine(data), horizon_s=0.3, checkpoint_s=0.1)
+    feed_in_arrival_order(feed, [(None, s) for s in data.imu[:3000]])
+    t_now = data.imu[2999].t
+    old = next(f for f in reversed(data.gnss) if f.t < t_now - 0.5)
+    assert feed.measurement(Kind.GNSS, old) is False
+    assert feed.counters.late == 1 and feed.counters.rewinds == 0
+    recent = next(f for f in reversed(data.gnss) if f.t < t_now - 0.05)
+    if recent.t > t_now - 0.3:
+        assert feed.measurement(Kind.GNSS, recent) is True and feed.counters.rewinds == 1
+
+
+def test_the_same_order_replays_to_the_same_solutions(data):
+    arrivals = _arrivals(data, 0.12, 0.0, random.Random(2))
+    a = feed_in_arrival_order(LiveFeed(_engine(data), 0.5), arrivals)
+    b = feed_in_arrival_order(LiveFeed(_engine(data), 0.5), arrivals)
+    assert a == b and len(a) > 1000
