@@ -10,9 +10,11 @@ the loop, the MCAP log is finished and :meth:`Daemon.run` returns 0 well within 
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import math
 import signal
+import sys
 import time
 from typing import Callable
 
@@ -37,6 +39,9 @@ log = logging.getLogger(__name__)
 
 _DEG = math.pi / 180.0
 _SHUTDOWN_S = 1.5  # s, budget for finishing the log (the service manager allows 2 s)
+#: s; the interpreter's default of 5 ms would be the latency a solution can wait behind the log
+#: writer thread; shorter costs more switches between the two (measured: no CPU change at 200 Hz)
+GIL_SWITCH_S = 0.0005
 
 
 class RateGate:
@@ -351,7 +356,18 @@ class Daemon:
 
 
 def run_daemon(daemon: Daemon, duration_s: float | None = None) -> int:
-    """Run ``daemon`` on a fresh event loop until it stops; returns its exit status."""
+    """Run ``daemon`` on a fresh event loop until it stops; returns its exit status.
+
+    The process is tuned for latency first (this is the daemon's own process, unlike the tests,
+    which run a Daemon in a thread): everything built at start-up (modules, config, drivers) is
+    moved out of the garbage collector's sight, so that a full collection scans the few objects
+    the loop keeps instead of ~30 ms of start-up objects while a sample waits; and the thread
+    switch interval is cut from 5 ms to ``GIL_SWITCH_S``, the longest the loop then waits for
+    the log writer thread to hand over the interpreter.
+    """
+    gc.collect()
+    gc.freeze()
+    sys.setswitchinterval(GIL_SWITCH_S)
     return asyncio.run(daemon.run(duration_s))
 
 
