@@ -8,12 +8,15 @@ send time (both CLOCK_MONOTONIC, shared by all processes). Prints p50, p99 and m
 
     .venv/bin/python benchmarks/bench_latency.py [--duration 30] [--rate 200] [--no-gnss]
 
-With GNSS, the IMU samples that reach the daemon after a fix's epoch but before the fix itself
-(NMEA leaves the receiver ~50 ms after its epoch) wait for it, since the engine takes measurements
-in time order: that shows in the tail, and the figures are printed with and without those samples (``between_epochs``).
+With GNSS, a fix reaches the daemon ~50 ms after its epoch (NMEA latency); the daemon does not
+hold IMU samples back for it but rewinds the engine when it comes (surveynav.livefeed), which
+costs the next sample ~2 ms: the figures are printed with and without the samples in the first
+0.15 s after an epoch (``between_epochs``).
 ``in_daemon`` is the part spent inside the daemon, from its read of the datagram to the
 publication of the solution (from the MCAP log); the rest is the host's scheduling of three
-processes (feeder, daemon, subscriber) and the sockets.
+processes (feeder, daemon, subscriber) and the sockets. ``host baseline`` is measured first: a
+UDP round trip through a Python process doing ~0.2 ms of work per message at the same rate, the
+floor this host's scheduler puts under any figure here (a busy or virtualized host shows it).
 """
 
 from __future__ import annotations
@@ -45,6 +48,52 @@ try:
 finally:
     out.close()
 """
+
+
+_ECHO = """
+import json, socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+while True:
+    data, peer = s.recvfrom(4096)
+    for i in range(40):  # ~0.2 ms of Python, about what the daemon does per sample
+        json.dumps({"t": i * 1.5, "v": [1.0] * 20})
+    out.sendto(data, ("127.0.0.1", int(sys.argv[1])))
+"""
+
+
+def host_baseline(rate_hz: float, seconds: float = 10.0) -> list[float]:
+    """Round trips through a trivial Python UDP echo process at the IMU rate, ms: what the host's
+    scheduling alone gives two processes, the floor under the daemon's figures."""
+    import socket
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(1.0)
+    echo = subprocess.Popen([sys.executable, "-c", _ECHO, str(rx.getsockname()[1])],
+                            stdout=subprocess.PIPE, text=True)
+    port = int(echo.stdout.readline())
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    out = []
+    try:
+        start = time.monotonic()
+        for i in range(int(seconds * rate_hz)):
+            delay = start + i / rate_hz - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            a = time.monotonic_ns()
+            tx.sendto(b"x" * 200, ("127.0.0.1", port))
+            try:
+                rx.recvfrom(4096)
+            except TimeoutError:
+                continue
+            out.append((time.monotonic_ns() - a) / 1e6)
+    finally:
+        echo.kill()
+        echo.wait()
+    return out
 
 
 def _drive(rate_hz: float, offset_s: float, seconds: float):
@@ -131,7 +180,9 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=200.0, help="IMU rate, Hz")
     ap.add_argument("--no-gnss", action="store_true", help="IMU only")
     ap.add_argument("--no-log", action="store_true", help="daemon without its MCAP log")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the host's own figure")
     args = ap.parse_args()
+    base = [] if args.no_baseline else host_baseline(args.rate)
     pairs, internal = measure(args.duration, args.rate, not args.no_gnss, not args.no_log)
     # With GNSS: samples in the first 0.15 s after a fix epoch may wait for that fix.
     res = {"all": [ms for _, ms in pairs],
@@ -144,6 +195,10 @@ def main() -> int:
           "(other processes inflate these figures)")
     print(f"latency, IMU sample sent -> solution received over ZeroMQ, {args.rate:.0f} Hz IMU, "
           f"{'with' if not args.no_gnss else 'without'} 1 Hz DGPS, {args.duration:.0f} s")
+    if base:
+        print(f"  {'host baseline':<15} n={len(base):6d}  p50 {_q(base, 0.5):7.3f} ms  p99 "
+              f"{_q(base, 0.99):7.3f} ms  max {max(base):7.3f} ms  (UDP echo through a trivial "
+              "Python process: the host's own floor)")
     for name, xs in res.items():
         if not xs:
             print(f"  {name:<15} no solutions received")
