@@ -127,6 +127,10 @@ def test_demo_navigates_publishes_and_logs(demo_run):
     info = summarize(log)
     assert info["complete"] and {"imu", "gnss", "wheel", "rtcm", "pps", "solution", "status",
                                  "truth"} <= set(info["channels"])
+    ch = info["channels"]
+    assert 90 < ch["imu"]["rate_hz"] < 110 and 0.9 < ch["gnss"]["rate_hz"] < 1.1
+    # the truth is written in bursts ahead of the drive: a rate over the log, not over the burst
+    assert ch["truth"]["rate_hz"] < ch["truth"]["messages"] / info["duration_s"] * 1.5
 
 
 def test_replay_reproduces_the_published_solutions(demo_run):

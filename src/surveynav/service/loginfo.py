@@ -11,6 +11,9 @@ from .rawlog import RAW_ENCODING, decode_raw, read_messages
 _GAP_PERIODS = 5.0
 # Messages closer than this belong to one burst (an epoch's sentences, a caster's frames).
 _BURST_NS = 50_000_000
+# A receive-time channel spread over less than this share of the log came in one burst (the
+# simulator's truth, written ahead): its rate is counted over the whole log instead.
+_BURSTY_SHARE = 0.1
 
 
 def _complete(path: Path) -> bool:
@@ -47,14 +50,19 @@ def _bursts(times_ns: list[int]) -> list[int]:
 
 
 def _channel(times: list[int], t0: int, size: int, samples: list[int] | None,
-             gap_s: float | None) -> dict:
+             gap_s: float | None, log_s: float) -> dict:
     """Rates and gaps: over the samples' GPS stamps for sensor channels (what the sensor
-    delivered), over the messages' receive times for the others."""
+    delivered), over the messages' receive times for the others (over the whole log's
+    ``log_s`` for a channel written in one burst)."""
     ts = sorted(samples) if samples else sorted(times)
     base = ts[0] if samples else t0
     span = (ts[-1] - ts[0]) / 1e9
     gaps, longest = _gaps(ts if samples else _bursts(ts), base, gap_s)
-    out = {"messages": len(times), "bytes": size, "rate_hz": (len(ts) - 1) / span if span > 0 else 0.0,
+    if not samples and span < _BURSTY_SHARE * log_s:
+        rate = len(ts) / log_s if log_s > 0 else 0.0
+    else:
+        rate = (len(ts) - 1) / span if span > 0 else 0.0
+    out = {"messages": len(times), "bytes": size, "rate_hz": rate,
            "gaps": gaps, "longest_gap_s": longest, "time_base": "gps" if samples else "receive"}
     if samples is not None:
         out["samples"] = len(samples)
@@ -75,12 +83,13 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     all_t = [t for ts in times.values() for t in ts]
     t0 = min(all_t) if all_t else 0
     gps = [t for lst in samples.values() for t in lst]
+    log_s = (max(all_t) - t0) / 1e9 if all_t else 0.0
     return {
         "file": str(path), "complete": _complete(path), "size_bytes": path.stat().st_size,
         "messages": len(all_t),
-        "duration_s": (max(all_t) - t0) / 1e9 if all_t else 0.0,
+        "duration_s": log_s,
         "gps_start_s": min(gps) / 1e9 if gps else None,
         "gps_end_s": max(gps) / 1e9 if gps else None,
-        "channels": {name: _channel(times[name], t0, sizes[name], samples.get(name), gap_s)
+        "channels": {name: _channel(times[name], t0, sizes[name], samples.get(name), gap_s, log_s)
                      for name in sorted(times)},
     }
