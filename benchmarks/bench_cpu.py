@@ -8,6 +8,7 @@ Targets: CPU <= 10 % of a core at 200 Hz; memory flat (growth < 5 MB) over 30 mi
 
     .venv/bin/python benchmarks/bench_cpu.py                 # 60 s at 100 Hz, 30 min at 200 Hz
     .venv/bin/python benchmarks/bench_cpu.py --duration 60   # both runs 60 s
+    .venv/bin/python benchmarks/bench_cpu.py --rate 200      # the 30-minute soak only
 """
 
 from __future__ import annotations
@@ -86,10 +87,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None,
                     help="s measured in each run (default: 60 s at 100 Hz, 1800 s at 200 Hz)")
+    ap.add_argument("--rate", type=float, action="append", default=None,
+                    help="IMU rate to run, Hz (repeatable; default: 100 and 200)")
     args = ap.parse_args()
     print(f"host: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} "
           "(other processes inflate these figures)")
     for rate, default in ((100.0, 60.0), (200.0, 1800.0)):
+        if args.rate and rate not in args.rate:
+            continue
         res = measure(rate, args.duration or default)
         rss = [m for _, m in res["rss_mb"]]
         print(f"{rate:5.0f} Hz IMU: CPU {100 * res['cpu_share']:5.1f} % of one core over "
