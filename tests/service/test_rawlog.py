@@ -10,7 +10,7 @@ import sys
 import textwrap
 import time
 
-from surveynav.service.rawlog import (ChunkFlag, LogSettings, LogState, RawFlag, RawLog, decode_raw,
+from surveynav.service.rawlog import (PART_KEY, ChunkFlag, LogSettings, LogState, RawFlag, RawLog, decode_raw,
                                       read_messages, read_metadata)
 
 
@@ -101,7 +101,8 @@ def test_rotation_by_size(tmp_path):
     log.close()
     assert len(log.files) >= 2
     counts = [sum(1 for _ in read_messages(p)) for p in log.files]
-    assert sum(counts) == 300 and all(read_metadata(p) == {} for p in log.files)
+    assert sum(counts) == 300
+    assert [read_metadata(p)[PART_KEY]["part"] for p in log.files] == [str(k) for k in range(len(log.files))]
 
 
 def test_unusable_directory_is_a_state_not_a_crash(tmp_path):

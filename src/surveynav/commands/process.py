@@ -56,6 +56,10 @@ def _load(path: Path, truth: str | None):
         except ImportError as exc:
             raise DatasetError(f"{path}: MCAP replay is not available ({exc})") from None
         ds = load_mcap_dataset(path)
+        if len(ds.parts) > 1:
+            print(f"surveynav process: {path.name} is part {len(ds.parts) - 1} of a rotated log; "
+                  f"replaying from its first part: {', '.join(p.name for p in ds.parts)}",
+                  file=sys.stderr)
         if truth:
             ds.truth = read_truth(Path(truth))
         return ds

@@ -42,6 +42,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 RAW_HEADER = struct.Struct("<qHB")  # host monotonic ns, number of stamps, chunk flags
 RAW_STAMP = struct.Struct("<dB")  # GPS s, RawFlag
 RAW_ENCODING = "surveynav.raw"
+PART_KEY = "surveynav.part"  # metadata: {"run_id": hex, "part": "0", "1", ...} of each file
 GPS_NS = 1_000_000_000
 
 
@@ -106,6 +107,9 @@ class RawLog:
                  opener: Callable[[Path], BinaryIO] = _open_file) -> None:
         self.settings = settings
         self.metadata = metadata or {}
+        #: names this run's files: every file carries ``surveynav.part`` {run_id, part}, so a
+        #: replay of any part can find the parts before it (:func:`run_parts`)
+        self.run_id = os.urandom(8).hex()
         self._opener = opener
         self._queue: queue.Queue = queue.Queue(maxsize=settings.queue_max)
         self._thread: threading.Thread | None = None
@@ -177,7 +181,7 @@ class RawLog:
             self.error = repr(exc)
 
     def _write_loop(self) -> None:
-        out = _McapFile(self._next_path(), self.settings, self.metadata, self._opener)
+        out = _McapFile(self._next_path(), self.settings, self._file_metadata(), self._opener)
         self.path = out.path
         last_flush = time.monotonic()
         while True:
@@ -198,8 +202,14 @@ class RawLog:
                 last_flush = time.monotonic()
                 if out.size() >= self.settings.rotate_bytes or out.age() >= self.settings.rotate_s:
                     self.bytes_written = out.finish()
-                    out = _McapFile(self._next_path(), self.settings, self.metadata, self._opener)
+                    out = _McapFile(self._next_path(), self.settings, self._file_metadata(),
+                                    self._opener)
                     self.path = out.path
+
+    def _file_metadata(self) -> dict[str, dict[str, str]]:
+        # called right after _next_path() has listed the new file
+        part = {PART_KEY: {"run_id": self.run_id, "part": str(len(self.files) - 1)}}
+        return self.metadata | part
 
     def _next_path(self) -> Path:
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
@@ -364,3 +374,24 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
         except (McapError, EOFError, struct.error, ValueError):
             pass
     return out
+
+
+def run_parts(path: str | Path) -> list[Path]:
+    """The files of ``path``'s run up to and including it, in order: the parts a rotated log
+    was split into, found beside it by their ``surveynav.part`` metadata. A log without that
+    metadata, or with an earlier part missing, is its own run (``[path]``)."""
+    path = Path(path)
+    me = read_metadata(path).get(PART_KEY)
+    if not me or me.get("part") == "0":
+        return [path]
+    run, n = me.get("run_id"), int(me.get("part", "0"))
+    found: dict[int, Path] = {n: path}
+    for other in path.parent.glob("*.mcap"):
+        if other == path:
+            continue
+        m = read_metadata(other).get(PART_KEY)
+        if m and m.get("run_id") == run and int(m.get("part", "-1")) < n:
+            found[int(m["part"])] = other
+    if sorted(found) != list(range(n + 1)):
+        return [path]
+    return [found[k] for k in range(n + 1)]

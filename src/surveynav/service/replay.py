@@ -11,7 +11,9 @@ rewinds included), so ``surveynav process FILE.mcap`` reproduces the published s
 
 The simulator's truth, when the log has a ``truth`` channel (the demo writes one), becomes the
 Dataset's truth, so ``process`` evaluates against it. A truncated log (crash, power loss) is
-read up to its last complete chunk.
+read up to its last complete chunk. A log rotated into several files is replayed from its first
+part up to the file named (:func:`~.rawlog.run_parts`): the engine state at a later part's
+start is the result of everything before it.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from ..errors import DatasetError
 from ..livefeed import Kind as FeedKind
 from ..settings import engine_config_from_json
 from ..types import ImuSample, OdometerSpeed, WheelTicks
-from .rawlog import RAW_ENCODING, ChunkFlag, RawFlag, decode_raw, read_messages, read_metadata
+from .rawlog import (RAW_ENCODING, ChunkFlag, RawFlag, decode_raw, read_messages, read_metadata,
+                     run_parts)
 from .recipe import REPLAY_KEY, channels_from_recipe, temp_workdir
 from .sensors import Kind
 
@@ -41,6 +44,7 @@ class McapDataset(Dataset):
 
     recorded_engine: dict | None = None
     mismatches: int = 0  # reads whose record count differed from the logged stamps
+    parts: tuple[Path, ...] = ()  # the files replayed, in order (more than one: a rotated run)
     #: the accepted samples as the live feed got them, ``(FeedKind or None for IMU, record)``;
     #: None for logs written before the live feed (their accepted samples were time-ordered)
     arrivals: list | None = None
@@ -71,9 +75,12 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     if REPLAY_KEY not in meta:
         raise DatasetError(f"{path}: not a surveynav raw log (no {REPLAY_KEY} metadata)")
     recipe = json.loads(meta[REPLAY_KEY]["recipe"])
+    parts = run_parts(path)
     with temp_workdir() as work:
         channels = channels_from_recipe(recipe, Path(work))
-        got = _collect(path, channels)
+        got = _Collected()
+        for part in parts:
+            _collect(part, channels, got)
     if not got.imu:
         raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
@@ -82,14 +89,13 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     return McapDataset(
         imu=got.imu, gnss=got.gnss, wheel=got.wheel or None, odometer=got.odometer or None,
         truth=_truth(got.truth), config=_dataset_config(recipe, got), folder=None,
-        recorded_engine=recipe["engine"], mismatches=got.mismatches,
+        recorded_engine=recipe["engine"], mismatches=got.mismatches, parts=tuple(parts),
         arrivals=got.arrivals if feed else None,
         feed_window_s=feed["window_s"] if feed else 0.25,
         feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1)
 
 
-def _collect(path: Path, channels: dict) -> _Collected:
-    got = _Collected()
+def _collect(path: Path, channels: dict, got: _Collected) -> _Collected:
     for topic, encoding, data, _log_ns in read_messages(path):
         if encoding == RAW_ENCODING:
             ch = channels.get(topic)
