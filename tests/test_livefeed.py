@@ -74,3 +74,27 @@ def test_the_same_order_replays_to_the_same_solutions(data):
     a = feed_in_arrival_order(LiveFeed(_engine(data), 0.5), arrivals)
     b = feed_in_arrival_order(LiveFeed(_engine(data), 0.5), arrivals)
     assert a == b and len(a) > 1000
+
+
+def test_a_replay_copies_only_the_checkpoints_it_rewinds_to(data):
+    """feed_in_arrival_order plans the checkpoints from the times; the solutions are those of a
+    feed that keeps every checkpoint, and far fewer copies are made (the fixes are late, the
+    wheel ticks on time: -4 ms lag plus up to 4 ms jitter)."""
+    arrivals = _arrivals(data, 0.08, -0.004, random.Random(3))
+    full = LiveFeed(_engine(data), 0.5)
+    every = []
+    for kind, rec in arrivals:  # the daemon's way: every checkpoint copied
+        if kind is not None:
+            full.measurement(kind, rec)
+        else:
+            sol = full.imu(rec)
+            if sol is not None:
+                every.append(sol)
+    planned = LiveFeed(_engine(data), 0.5)
+    copies = []
+    real_copy = planned._copy
+    planned._copy = lambda e: copies.append(1) or real_copy(e)
+    assert feed_in_arrival_order(planned, arrivals) == every
+    assert planned.counters == full.counters and planned.counters.rewinds > 0.9 * len(data.gnss)
+    due = (data.imu[-1].t - data.imu[0].t) / 0.1  # checkpoints the daemon copies
+    assert len(copies) < 0.3 * due

@@ -7,7 +7,8 @@ Holding every IMU sample back until no slower sensor can still deliver something
 that latency on every published solution; instead :class:`LiveFeed` steps the engine on each IMU
 sample at once and, when a measurement turns out to be older than the engine's time, *rewinds*:
 
-* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine and of
+* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine (pickled:
+  ~50 us each way, a third of ``copy.deepcopy``; the config and the history are shared) and of
   the measurements waiting for their IMU sample, and a journal of what it was fed since;
 * a measurement at time t <= the engine's time restores the newest checkpoint before t, inserts
   the measurement, and re-feeds the journal from there (checkpoints after it are taken again);
@@ -25,11 +26,11 @@ published solutions exactly (:func:`feed_in_arrival_order`).
 from __future__ import annotations
 
 import bisect
-import copy
 import enum
 import math
+import pickle
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Callable, Iterable, Sequence
 
 from .types import Solution
 
@@ -43,6 +44,7 @@ class Kind(enum.IntEnum):
 
 
 _IMU = -1  # journal tag of an IMU sample
+_SHARED = ("config", "history")  # engine attributes a checkpoint refers to instead of copying
 _ADD = {Kind.GNSS: "add_gnss", Kind.WHEEL: "add_wheel", Kind.ODOMETER: "add_odometer"}
 
 
@@ -62,7 +64,7 @@ class FeedCounters:
 class _Checkpoint:
     t: float  # GPS s of the IMU sample just fed
     journal_len: int
-    engine: object  # a deep copy
+    engine: bytes | None  # the engine pickled (config and history by reference); None: not kept
     pending: tuple[list, list, list]
     history_len: int
 
@@ -77,15 +79,20 @@ class LiveFeed:
     horizon_s : s of GPS time behind the newest IMU sample within which measurements are still
         merged in time order.
     checkpoint_s : s of GPS time between checkpoints (a rewind re-feeds up to this much more).
+    keep : ``keep(t)`` False when no measurement will ever rewind to the checkpoint due at IMU
+        time t, so that its copy can be skipped (a replay knows; see :func:`needed_checkpoints`).
+        The checkpoint times, and so every decision, stay the same.
     """
 
-    def __init__(self, engine, horizon_s: float, checkpoint_s: float = 0.1) -> None:
+    def __init__(self, engine, horizon_s: float, checkpoint_s: float = 0.1,
+                 keep: Callable[[float], bool] | None = None) -> None:
         if not (horizon_s > 0.0 and checkpoint_s > 0.0):
             raise ValueError(f"horizon_s and checkpoint_s must be positive, not {horizon_s}, "
                              f"{checkpoint_s}")
         self.engine = engine
         self.horizon_s = horizon_s
         self.checkpoint_s = checkpoint_s
+        self.keep = keep
         self.counters = FeedCounters()
         self.last_error: BaseException | None = None
         self.t = -math.inf  # GPS s of the newest IMU sample fed
@@ -130,11 +137,11 @@ class LiveFeed:
         t = sample.t
         engine = self.engine
         self._journal.append((_IMU, sample))
-        for kind, queue in zip(Kind, self._pending):
-            n = 0
-            while n < len(queue) and queue[n].t <= t:
-                n += 1
-            if n:
+        for kind, queue in enumerate(self._pending):
+            if queue and queue[0].t <= t:
+                n = 1
+                while n < len(queue) and queue[n].t <= t:
+                    n += 1
                 add = getattr(engine, _ADD[kind])
                 for rec in queue[:n]:
                     add(rec)
@@ -155,7 +162,8 @@ class LiveFeed:
 
     def _checkpoint(self, t: float) -> None:
         cps = self._checkpoints
-        cps.append(_Checkpoint(t, len(self._journal), self._copy(self.engine),
+        snap = self._copy(self.engine) if self.keep is None or self.keep(t) else None
+        cps.append(_Checkpoint(t, len(self._journal), snap,
                                tuple(list(q) for q in self._pending), self._history_len()))
         # keep the newest checkpoint at or before the horizon, so that the horizon is covered
         old = t - self.horizon_s
@@ -172,6 +180,8 @@ class LiveFeed:
     def _rewind(self, i: int, kind: Kind, record) -> None:
         self.counters.rewinds += 1
         cp = self._checkpoints[i]
+        if cp.engine is None:
+            raise RuntimeError(f"checkpoint at t={cp.t!r} was not kept: the keep() plan is wrong")
         tail = self._journal[cp.journal_len:]
         del self._journal[cp.journal_len:]
         del self._checkpoints[i + 1:]
@@ -183,33 +193,69 @@ class LiveFeed:
             else:
                 self._queue(tag, item)
 
-    def _copy(self, engine):
-        memo = {id(getattr(engine, "config", None)): getattr(engine, "config", None)}
-        hist = getattr(engine, "history", None)
-        if hist is not None:
-            memo[id(hist)] = hist  # shared, cut back on restore: copying it would be O(run)
-        return copy.deepcopy(engine, memo)
+    def _copy(self, engine) -> bytes:
+        """The engine pickled without its config (frozen) and history (only grows; cut back on
+        restore: copying it would cost O(run)), which stay shared."""
+        own = vars(engine)
+        shared = {k: own.pop(k) for k in _SHARED if k in own}
+        try:
+            return pickle.dumps(engine, protocol=pickle.HIGHEST_PROTOCOL)
+        finally:
+            own.update(shared)
 
     def _restore(self, cp: _Checkpoint) -> None:
-        fresh = self._copy(cp.engine)  # the checkpoint stays intact for a later rewind
-        vars(self.engine).clear()
-        vars(self.engine).update(vars(fresh))
-        hist = getattr(self.engine, "history", None)
+        own = vars(self.engine)
+        shared = {k: own[k] for k in _SHARED if k in own}
+        fresh = pickle.loads(cp.engine)  # the checkpoint stays for a later rewind
+        own.clear()
+        own.update(vars(fresh))
+        own.update(shared)
+        hist = shared.get("history")
         if hist is not None:
             del hist[cp.history_len:]
-        self._pending = tuple(list(q) for q in cp.pending)
-        self.t = cp.t
 
     def _history_len(self) -> int:
         hist = getattr(self.engine, "history", None)
         return 0 if hist is None else len(hist)
 
 
+def needed_checkpoints(arrivals: Sequence[tuple[Kind | None, object]], horizon_s: float,
+                       checkpoint_s: float, initial: bool = False) -> set[float]:
+    """The IMU times of the checkpoints some measurement of ``arrivals`` will rewind to, found
+    from the times alone by the rules of :class:`LiveFeed` (a rewind takes its checkpoints again
+    at the same times, so the schedule is that of the IMU times)."""
+    needed: set[float] = set()
+    cps: list[float] = []
+    t = -math.inf
+    started = not initial
+    for kind, rec in arrivals:
+        if kind is None:
+            if not started:
+                t, started = rec.t, True
+            elif rec.t > t:
+                t = rec.t
+                if not cps or t >= cps[-1] + checkpoint_s:
+                    cps.append(t)
+                    old, k = t - horizon_s, 0
+                    while k + 1 < len(cps) and cps[k + 1] <= old:
+                        k += 1
+                    del cps[:k]
+        elif rec.t <= t:
+            i = bisect.bisect_left(cps, rec.t) - 1
+            if i >= 0:
+                needed.add(cps[i])
+    return needed
+
+
 def feed_in_arrival_order(feed: LiveFeed, arrivals: Iterable[tuple[Kind | None, object]],
                           initial: tuple | None = None) -> list[Solution]:
     """Feed ``(kind, record)`` pairs (kind None: an IMU sample) in the given order, as the daemon
     does; the solutions it would have published. ``initial`` ``(lat, lon, h, vel_ned, roll, pitch,
-    heading)``: the engine is started from it at the first IMU sample's time instead of aligning."""
+    heading)``: the engine is started from it at the first IMU sample's time instead of aligning.
+    Only the checkpoints a later measurement needs are copied (the list is known in advance)."""
+    arrivals = list(arrivals)
+    needed = needed_checkpoints(arrivals, feed.horizon_s, feed.checkpoint_s, initial is not None)
+    feed.keep = needed.__contains__
     out: list[Solution] = []
     started = initial is None
     for kind, rec in arrivals:

@@ -125,9 +125,11 @@ def feed_in_time_order(engine, imu, gnss=(), wheel=(), odometer=(), *, start: in
 def _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer) -> list[Solution]:
     from .livefeed import Kind, LiveFeed, feed_in_arrival_order
 
-    keep = [(k, r) for k, r in arrivals
-            if k is None or (k is Kind.GNSS and not _in_windows(r.t - t0, gnss_outages))
-            or (k is not Kind.GNSS and use_odometer)]
+    keep = arrivals
+    if gnss_outages or not use_odometer:
+        keep = [(k, r) for k, r in arrivals
+                if k is None or (k is Kind.GNSS and not _in_windows(r.t - t0, gnss_outages))
+                or (k is not Kind.GNSS and use_odometer)]
     init = dataset.config.initial
     initial = None if init is None else (init.lat, init.lon, init.h, init.vel_ned, init.roll,
                                          init.pitch, init.heading)

@@ -71,6 +71,7 @@ class GnssSettings:
     leap_seconds: int  # s, GPS - UTC
     end_sentence: str | None  # the last sentence of an epoch (closes it at once), or None
     idle_flush_s: float  # s, silence after which an epoch is closed
+    nmea_latency_s: float = 0.0  # s, epoch -> arrival of its NMEA; the host clock without PPS
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,7 +196,8 @@ def _gnss(s: TomlSection) -> GnssSettings:
     end = s.str("end_sentence", "")
     out = GnssSettings(source, s.float("rate_hz", 1.0, positive=True, max=100.0),
                        s.int("leap_seconds", 18, min=0, max=60), end or None,
-                       s.float("idle_flush_s", 0.02, positive=True, max=1.0))
+                       s.float("idle_flush_s", 0.02, positive=True, max=1.0),
+                       s.float("nmea_latency_s", 0.0, min=0.0, max=1.0))
     return out
 
 

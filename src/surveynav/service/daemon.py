@@ -91,8 +91,9 @@ class Daemon:
         self.publisher = Publisher(settings.publish.endpoint, settings.publish.sndhwm,
                                    settings.publish.curve_key_dir)
         self.rawlog = self._make_log(extra_metadata or {})
-        self.timekeeper = TimeKeeper(settings.pps.source is not PpsSource.NONE,
-                                     gnss_latency_ns=0)
+        self.timekeeper = TimeKeeper(
+            settings.pps.source is not PpsSource.NONE,
+            gnss_latency_ns=round(settings.gnss.nmea_latency_s * 1e9) if settings.gnss else 0)
         channels = build_channels(settings)
         stampings = {n: Stamping(c.kind, self.timekeeper.host, _rate(settings, n),
                                  _latency(settings, n)) for n, c in channels.items()}

@@ -24,6 +24,10 @@ from ..sim.imu_encode import ch10_messages, encode_packet, encode_time_packet, e
 from ..types import GnssFix, ImuSample
 
 
+#: s after its epoch that the feeder writes a fix's NMEA (and what its configs declare)
+NMEA_LATENCY_S = 0.05
+
+
 def parked_forever(drive: SimDrive, rate_hz: float) -> Iterator[ImuSample]:
     """The drive's IMU samples, then its last second repeated with advancing time."""
     yield from drive.imu
@@ -49,7 +53,7 @@ class LiveFeeder:
     def __init__(self, drive: SimDrive, ins_map: c10.InsMap, udp_addr: tuple[str, int], *,
                  rate_hz: float, nmea_write: Callable[[bytes], None] | None = None,
                  on_sent: Callable[[float, int], None] | None = None,
-                 nmea_latency_s: float = 0.05) -> None:
+                 nmea_latency_s: float = NMEA_LATENCY_S) -> None:
         self.drive, self.map, self.addr, self.rate_hz = drive, ins_map, udp_addr, rate_hz
         self.nmea_write, self.on_sent, self.nmea_latency_s = nmea_write, on_sent, nmea_latency_s
         self.sent = 0
@@ -138,7 +142,7 @@ def bench_config(folder, *, rate_hz: float, gnss: bool, align_s: float, message_
     udp, endpoint = free_port(socket.SOCK_DGRAM), f"tcp://127.0.0.1:{free_port()}"
     link = str(folder / "ttyGNSS") if gnss else None
     gnss_part = (f'[gnss]\ndevice = "{link}"\nrate_hz = 1.0\nend_sentence = "ZDA"\n'
-                 "lever_arm_m = [0.3, -0.1, -1.2]\n") if gnss else ""
+                 f"nmea_latency_s = {NMEA_LATENCY_S}\nlever_arm_m = [0.3, -0.1, -1.2]\n") if gnss else ""
     text = (f'[daemon]\n[imu]\nprotocol = "ch10"\nport = {udp}\n'
             f'message_map = "{message_map}"\nrate_hz = {rate_hz}\n{gnss_part}'
             f"[filter]\nalign_s = {align_s}\n[publish]\nendpoint = \"{endpoint}\"\n"
@@ -190,14 +194,14 @@ def record_log_offline(drive: SimDrive, settings, folder) -> "Path":
     host = lambda t, lag: 10**12 + round((t - t0 + lag) * 1e9)
     events = [(host(t0 + dt, 0.002), "imu", d) for dt, d in
               bridge_datagrams(drive.imu, load_ins_map(str(settings.imu.message_map)))]
-    events += [(host(f.t, 0.05), "gnss", fix_to_nmea(f)) for f in drive.gnss]
+    events += [(host(f.t, NMEA_LATENCY_S), "gnss", fix_to_nmea(f)) for f in drive.gnss]
     if settings.wheel is not None and settings.wheel.enabled:
         events += [(host(m.timestamp, 0.001), "wheel", can_frame_bytes(m))
                    for m in encoder_frames(drive.wheel)]
     events.sort(key=lambda e: e[0])
     log = RawLog(LogSettings(Path(folder), queue_max=10**7), metadata=recipe_metadata(settings))
     log.start()
-    tk = TimeKeeper(use_pps=False)
+    tk = TimeKeeper(use_pps=False, gnss_latency_ns=round(NMEA_LATENCY_S * 1e9))
     channels = build_channels(settings)
     stamps = {n: Stamping(c.kind, tk.host, 100.0, 0.0) for n, c in channels.items()}
     pipe = Pipeline(channels, stamps, tk, _NullEngine(), settings.daemon.reorder_window_s,
