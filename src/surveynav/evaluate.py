@@ -15,6 +15,27 @@ the first truth epoch with a speed above :data:`MOVING_SPEED_M_S`). Figures:
                       GNSS outages simulated on an otherwise good data set, error judged by the
                       largest drift inside each outage): sqrt(mean_i(max_i^2)), the RMS over the
                       outages of their maximum horizontal errors; 0.0 without outages (no maxima).
+``outage_max_error_growth_m``  rms over the windows of the largest growth of the horizontal error
+                      vector over its value at the last epoch before the window (per window:
+                      ``error_growth_m``); None without windows.
+``outage_max_chord_departure_m``  rms over the windows of the largest departure of the horizontal
+                      error vector from the straight line (in time) between its mean over the
+                      :data:`ANCHOR_S` before the window and its mean over :data:`ANCHOR_S` from
+                      :data:`SETTLE_S` after the window ends, once DGPS is back (per window:
+                      ``chord_departure_m``, None where an anchor is missing or overlaps another
+                      window); None without such windows.
+``outage_max_drift_m``  rms over the windows of the smaller of the two per window (per window:
+                      ``drift_m``, the growth alone where the chord has no anchor); None without
+                      windows.
+
+Why three drift figures (docs/outputs.md, "Outage drift"): the DGPS error is time-correlated and
+neither filter models it, so the solution's error at either end of an outage is the DGPS error
+there. ``error_growth`` counts the change of that error between the two ends as drift for a
+smoother (which must join both ends); ``chord_departure`` removes it for a smoother, and for a
+forward filter, whose error inside the window still carries the start's DGPS error, it keeps the
+drift and adds the part of that change that the line has reached by then. ``drift`` judges each
+estimator by the reference that favours it (the same rule for both): a forward filter by its
+growth, which is its drift, a smoother by its chord.
 """
 
 from __future__ import annotations
@@ -29,6 +50,14 @@ from .solution_io import SolutionArrays, to_arrays
 from .types import Solution
 
 MOVING_SPEED_M_S = 0.5  # a vehicle moving slower than this is taken as standing
+# After an outage the forward filter's position needs a few DGPS fixes to come back (its P grew,
+# so the first fixes have a large gain). 10 s is enough: on the paper drive (seeds 1-3, 60 s
+# free-inertial outages, 4-11 m of drift) the forward chord figure with the anchor 10 s or 30 s
+# after the end agrees within 3 %, so none of the drift is left in the anchor; longer would let
+# the DGPS error move further from the straight line
+SETTLE_S = 10.0
+# Each anchor is a mean over this span (ten 1 Hz fixes), so that it is not one fix's white noise
+ANCHOR_S = 10.0
 
 
 def motion_start(truth: Truth) -> float:
@@ -123,4 +152,55 @@ def evaluate(solutions: list[Solution] | SolutionArrays, truth: Truth, *,
     out["outages"] = rows
     maxima = np.array([r["max_horizontal_error_m"] for r in rows if r["max_horizontal_error_m"] is not None])
     out["outage_max_horizontal_rms_m"] = _rms(maxima ** 2) if rows else 0.0
+    out.update(outage_drift(t, err, rows, t0))
     return out
+
+
+def _rms_of(values: list) -> float | None:
+    kept = np.array([v for v in values if v is not None], dtype=float)
+    return _rms(kept ** 2) if kept.size else None
+
+
+def outage_drift(t: np.ndarray, err: np.ndarray, rows: list[dict], t0: float) -> dict:
+    """Add ``error_growth_m``, ``chord_departure_m`` and ``drift_m`` to each outage row (in
+    place) and return their rms over the windows (keys in the module docstring).
+
+    Parameters
+    ----------
+    t : (K,) GPS s of the evaluated epochs, increasing.
+    err : (K, 3) NED errors at ``t`` (m).
+    rows : the ``outages`` rows, ``start_s``/``end_s`` in s from ``t0``.
+    """
+    windows = [(t0 + r["start_s"], t0 + r["end_s"]) for r in rows]
+    hor = err[:, :2]
+    for row, (a, b) in zip(rows, windows):
+        inside = np.flatnonzero((t >= a) & (t < b))
+        row["error_growth_m"] = row["chord_departure_m"] = row["drift_m"] = None
+        if inside.size == 0:
+            continue
+        start = hor[max(inside[0] - 1, 0)]
+        row["error_growth_m"] = row["drift_m"] = float(
+            np.max(np.linalg.norm(hor[inside] - start, axis=1)))
+        before = _anchor(t, hor, a - ANCHOR_S, a, windows)
+        after = _anchor(t, hor, b + SETTLE_S, b + SETTLE_S + ANCHOR_S, windows)
+        if before is None or after is None:
+            continue
+        (ta, ea), (tb, eb) = before, after
+        line = ea + ((t[inside] - ta) / (tb - ta))[:, None] * (eb - ea)
+        row["chord_departure_m"] = float(np.max(np.linalg.norm(hor[inside] - line, axis=1)))
+        row["drift_m"] = min(row["error_growth_m"], row["chord_departure_m"])
+    return {key: _rms_of([r[per] for r in rows]) for key, per in (
+        ("outage_max_error_growth_m", "error_growth_m"),
+        ("outage_max_chord_departure_m", "chord_departure_m"),
+        ("outage_max_drift_m", "drift_m"))}
+
+
+def _anchor(t: np.ndarray, hor: np.ndarray, lo: float, hi: float, windows) -> tuple | None:
+    """Mean time and mean horizontal error over [lo, hi); None if the span has no epoch, is cut
+    by the end of the record, or overlaps an outage window (the error there is not DGPS-aided)."""
+    if any(a < hi and lo < b for a, b in windows):
+        return None
+    span = (t >= lo) & (t < hi)
+    if not span.any() or t[0] > lo or t[-1] < hi - 1.0:
+        return None
+    return float(t[span].mean()), hor[span].mean(axis=0)

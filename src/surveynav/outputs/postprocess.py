@@ -27,6 +27,9 @@ class RunOptions:
     use_odometer: bool = True
     truth_file: str | None = None
     progress: bool | None = None
+    # EngineConfig fields set over the data set's (name, value), e.g. a benchmark's matched model;
+    # a misspelled name is a TypeError from dataclasses.replace, not silently ignored
+    engine_overrides: tuple[tuple[str, object], ...] = ()
 
 
 @dataclass
@@ -91,7 +94,8 @@ def _run_engine(ds, opts: RunOptions, record_history: bool):
 
     result = run_engine(ds, opts.strategy, gnss_outages=tuple(opts.gnss_outages),
                         use_odometer=opts.use_odometer, ins_vms_windows=tuple(opts.ins_vms_windows),
-                        progress=opts.progress, record_history=record_history)
+                        progress=opts.progress, record_history=record_history,
+                        **dict(opts.engine_overrides))
     return result, result.history
 
 
@@ -118,41 +122,18 @@ def figures(run: Processed, solutions: list[Solution]) -> dict:
            "solutions": len(solutions), "duration_s": duration, "wall_s": wall,
            "realtime_factor": duration / wall if wall > 0 else None,
            "horizontal_rms_m": None, "vertical_rms_m": None, "cep50_m": None,
-           "outages": [{"start_s": a, "end_s": b, "max_horizontal_error_m": None}
+           "outages": [{"start_s": a, "end_s": b, "max_horizontal_error_m": None,
+                        "error_growth_m": None, "chord_departure_m": None, "drift_m": None}
                        for a, b in run.windows],
-           "outage_max_horizontal_rms_m": None}
+           "outage_max_horizontal_rms_m": None, "outage_max_error_growth_m": None,
+           "outage_max_chord_departure_m": None, "outage_max_drift_m": None}
     ds = run.dataset
     if ds is not None and ds.truth is not None and solutions:
+        # the outage drift figures (outage_max_error_growth_m, _chord_departure_m, _drift_m) come
+        # from evaluate too, so that `process` and `smooth` report them alike
         out.update(evaluate(solutions, ds.truth, outages=run.windows,
                             motion_start_t=ds.config.motion_start_t, t0=run.t0))
-        out["outage_max_error_growth_m"] = error_growth(solutions, ds.truth, run.windows, run.t0)
     return out
-
-
-def error_growth(solutions: list[Solution], truth, windows, t0: float) -> float | None:
-    """RMS over the windows of the largest growth of the horizontal error vector inside each
-    window over its value when the window opened (m).
-
-    Unlike ``outage_max_horizontal_rms_m`` this leaves out the error the solution already had
-    when GNSS went away (with DGPS, its correlated error: about 1 m, which no smoother removes),
-    so it measures the drift the outage itself caused.
-    """
-    import numpy as np
-
-    from ..evaluate import errors_ned
-    from ..solution_io import to_arrays
-
-    arrays = to_arrays(list(solutions))
-    mask, err = errors_ned(arrays, truth)
-    t = arrays.t[mask]
-    worst = []
-    for a, b in windows:
-        inside = np.flatnonzero((t >= t0 + a) & (t < t0 + b))
-        if inside.size == 0:
-            continue
-        start = err[max(inside[0] - 1, 0), :2]
-        worst.append(float(np.max(np.linalg.norm(err[inside, :2] - start, axis=1))))
-    return float(np.sqrt(np.mean(np.square(worst)))) if worst else None
 
 
 @dataclass(frozen=True)
