@@ -223,6 +223,63 @@ def test_rts_cuts_outage_drift_with_white_dgps_errors():
     assert np.all((z_rms > 0.2) & (z_rms < 2.5)), z_rms
 
 
+def test_chord_drift_keeps_the_forward_filters_free_inertial_drift():
+    """The chord figure (evaluate.outage_drift) must not hide the forward filter's drift: with the
+    VMS off (free inertial in the 30 s outage) it is at least the forward filter's growth, and
+    the smoother's is under a third of it (DGPS errors as simulated)."""
+    run = _short_run(use_odometer=False)
+    fwd, rts, _ = _drift(run)
+    assert fwd["outage_max_chord_departure_m"] >= 0.9 * fwd["outage_max_error_growth_m"] > 0.3
+    assert rts["outage_max_chord_departure_m"] < fwd["outage_max_chord_departure_m"] / 3.0
+    row = fwd["outages"][0]
+    assert row["chord_departure_m"] == pytest.approx(fwd["outage_max_chord_departure_m"])
+
+
+def test_rts_consistent_and_below_forward_mid_outage_with_a_matched_model():
+    """White DGPS errors and no R inflation (the 18-state model matched to the data), two seeds
+    of the short drive, free inertial in the outage: the smoothed horizontal error is inside its
+    own sigma (time-averaged 2-dof NEES of the north/east pair with the diagonal sigmas between
+    0.3 and 4, 2 being consistent: the epochs are too correlated in time for a chi-square
+    interval of the mean; measured 1.35) and, in the middle of
+    the outage, well below the forward filter's (rms over the seeds under half)."""
+    import dataclasses
+
+    from surveynav.dataset import dataset_from_drive
+    from surveynav.evaluate import errors_ned
+    from surveynav.nav.smoother import SmootherMethod
+    from surveynav.outputs import postprocess as pp
+    from surveynav.sim.drive import simulate
+    from surveynav.sim.scenario import load_scenario
+    from surveynav.solution_io import to_arrays
+
+    scenario = load_scenario("short")
+    scenario = dataclasses.replace(
+        scenario, gnss=dataclasses.replace(scenario.gnss, position_markov_sigma_m=0.0))
+    nees, mid_fwd, mid_rts = [], [], []
+    for seed in (3, 4):
+        drive = simulate(scenario, seed=seed)
+        offset = drive.motion_start_t - drive.imu[0].t
+        a, b = offset + 15.0, offset + 45.0
+        run = pp.run_dataset(dataset_from_drive(drive), pp.RunOptions(
+            gnss_outages=((a, b),), progress=False, use_odometer=False,
+            engine_overrides=(("gnss_pos_correlation_s", 0.0),)), record_history=True)
+        for sols, mid in ((run.forward, mid_fwd), (pp.smooth(run, SmootherMethod.RTS), mid_rts)):
+            arrays = to_arrays(sols)
+            mask, err = errors_ned(arrays, run.dataset.truth)
+            t = arrays.t[mask]
+            i_mid = int(np.argmin(np.abs(t - (run.t0 + 0.5 * (a + b)))))
+            mid.append(float(np.hypot(*err[i_mid, :2])))
+            if mid is mid_rts:
+                sigma = np.array([s.sigma_pos_ned for s in sols])[mask]
+                moving = t >= run.dataset.config.motion_start_t
+                nees.append(np.sum((err[moving, :2] / sigma[moving, :2]) ** 2, axis=1))
+    nees_mean = float(np.mean(np.concatenate(nees)))
+    print(f"NEES {nees_mean:.2f}, mid-outage forward {mid_fwd}, RTS {mid_rts}")
+    assert 0.3 < nees_mean < 4.0, nees_mean  # 2 = consistent; the IMU-rate epochs are correlated
+    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
+    assert rms(mid_rts) < rms(mid_fwd) / 2.0, (mid_fwd, mid_rts)
+
+
 def test_smooth_command_json_keys(tmp_path):
     """`smooth` on a data set folder writes the keys of `process`."""
     import json
