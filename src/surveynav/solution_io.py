@@ -76,22 +76,40 @@ def write_solutions_csv(path, solutions: list[Solution]) -> None:
                          for r, m in zip(num.tolist(), modes)))
 
 
+# Extra columns after the 23 of COLUMNS that the reader keeps (``surveynav export --format csv``
+# writes them, docs/outputs.md): Solution field, its component (None for a scalar), file -> SI.
+_G0 = 9.80665  # m/s^2 per g (the export writes accelerometer biases in micro-g)
+EXTRA_FIELDS = {
+    **{f"accel_bias_{a}_ug": ("accel_bias", i, _G0 * 1e-6) for i, a in enumerate("xyz")},
+    **{f"gyro_bias_{a}_deg_h": ("gyro_bias", i, DEG / 3600.0) for i, a in enumerate("xyz")},
+    "wander_angle_deg": ("wander_angle", None, DEG),
+    **{f"accel_body_{a}_m_s2": ("accel_body", i, 1.0) for i, a in enumerate("xyz")},
+    **{f"rate_body_{a}_deg_s": ("rate_body", i, DEG) for i, a in enumerate("xyz")},
+}
+
+
 def read_solutions_csv(path) -> list[Solution]:
-    """Read a CSV written by :func:`write_solutions_csv` (innovation statistics are not kept)."""
+    """Read a CSV written by :func:`write_solutions_csv` or by ``surveynav export --format csv``
+    (the same 23 columns first; of the further columns those of :data:`EXTRA_FIELDS` are read,
+    the others -- UTC, GPS week and second, which repeat ``t_gps_s`` -- are skipped). Innovation
+    statistics are not kept."""
     path = Path(path)
     if not path.exists():
         raise DatasetError(f"{path}: file not found")
     lines = path.read_text(encoding="ascii").splitlines()
-    if not lines or tuple(lines[0].split(",")) != COLUMNS:
+    header = tuple(lines[0].split(",")) if lines else ()
+    if header[:len(COLUMNS)] != COLUMNS:
         raise DatasetError(f"{path}: not a surveynav solution CSV (header differs)")
+    extras = [(j, EXTRA_FIELDS[name]) for j, name in enumerate(header) if name in EXTRA_FIELDS]
     out = []
     for i, line in enumerate(lines[1:], start=2):
         f = line.split(",")
-        if len(f) != len(COLUMNS):
-            raise DatasetError(f"{path}: line {i}: {len(f)} fields, expected {len(COLUMNS)}")
+        if len(f) != len(header):
+            raise DatasetError(f"{path}: line {i}: {len(f)} fields, expected {len(header)}")
         try:
-            v = [float(x) for x in f[:19]] + [float(x) for x in f[20:]]
+            v = [float(x) for x in f[:19]] + [float(x) for x in f[20:len(COLUMNS)]]
             mode = NavMode(f[19])
+            more = _extra_fields(f, extras)
         except ValueError as exc:
             raise DatasetError(f"{path}: line {i}: {exc}") from None
         out.append(Solution(t=v[0], lat=v[1] * DEG, lon=v[2] * DEG, h=v[3], vel_ned=(v[4], v[5], v[6]),
@@ -99,5 +117,18 @@ def read_solutions_csv(path) -> list[Solution]:
                             sigma_pos_ned=(v[10], v[11], v[12]), sigma_vel_ned=(v[13], v[14], v[15]),
                             sigma_att=(v[16] * DEG, v[17] * DEG, v[18] * DEG), mode=mode,
                             vms_scale_factor=v[19] * 1e-6, vms_boresight_azimuth=v[20] * DEG,
-                            vms_boresight_pitch=v[21] * DEG))
+                            vms_boresight_pitch=v[21] * DEG, **more))
     return out
+
+
+def _extra_fields(f: list[str], extras) -> dict:
+    """Solution keyword arguments from the extra columns ``extras`` [(index, EXTRA_FIELDS value)]."""
+    vectors: dict[str, list[float]] = {}
+    scalars: dict[str, float] = {}
+    for j, (name, comp, scale) in extras:
+        value = float(f[j]) * scale
+        if comp is None:
+            scalars[name] = value
+        else:
+            vectors.setdefault(name, [0.0, 0.0, 0.0])[comp] = value
+    return {**scalars, **{k: tuple(v) for k, v in vectors.items()}}

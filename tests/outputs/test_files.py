@@ -90,3 +90,38 @@ def test_csv_header_and_units(tmp_path, track):
     assert tuple(rows[0])[:len(SOLUTION_COLUMNS)] == SOLUTION_COLUMNS
     assert float(rows[0]["lat_deg"]) == pytest.approx(math.degrees(track[0].lat), abs=1e-10)
     assert rows[0]["mode"] == "DGPS_INS" and rows[0]["gps_week"] == "2400"
+
+
+def test_exported_csv_reads_back_and_gives_the_same_sbet(tmp_path, track):
+    """`export --format csv` is readable by the solution CSV reader, with the wander angle,
+    biases, specific force and rates, so an SBET made from it matches one made from the run."""
+    from dataclasses import replace
+
+    from surveynav.outputs.sbet import sbet_record
+    from surveynav.solution_io import read_solutions_csv
+
+    track = [replace(s, accel_bias=(1e-3, -2e-3, 5e-4), gyro_bias=(1e-6, -3e-6, 2e-6))
+             for s in track]
+    path = tmp_path / "export.csv"
+    write_trajectory_csv(path, track, week=2400)
+    back = read_solutions_csv(path)
+    assert len(back) == len(track)
+    for orig, got in zip(track[::7], back[::7]):
+        assert got.wander_angle == pytest.approx(orig.wander_angle, abs=1e-9)
+        assert got.accel_bias == pytest.approx(orig.accel_bias, abs=1e-7)
+        assert got.gyro_bias == pytest.approx(orig.gyro_bias, abs=1e-10)
+        assert got.accel_body == pytest.approx(orig.accel_body, abs=1e-6)
+        assert got.rate_body == pytest.approx(orig.rate_body, abs=1e-9)
+        assert got.mode is orig.mode and got.lat == pytest.approx(orig.lat, abs=1e-11)
+        # the SBET records agree to the CSV's precision (velocities to 0.1 mm/s)
+        np.testing.assert_allclose(sbet_record(got), sbet_record(orig), rtol=0, atol=1e-4)
+
+
+def test_a_csv_with_other_columns_is_refused(tmp_path):
+    from surveynav.errors import DatasetError
+    from surveynav.solution_io import read_solutions_csv
+
+    path = tmp_path / "other.csv"
+    path.write_text("t,lat,lon\n1,2,3\n")
+    with pytest.raises(DatasetError, match="header differs"):
+        read_solutions_csv(path)

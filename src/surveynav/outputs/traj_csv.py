@@ -1,8 +1,11 @@
 """Trajectory CSV for export: the solution CSV columns of docs/interfaces.md, then extras.
 
-The first 23 columns are exactly those of ``surveynav process --out`` (so either file can be read
-back by the other's reader); the extra columns add the UTC time, the GPS week and second of week,
-and the estimated IMU biases. Units are in the column names; angles in degrees.
+The first 23 columns are exactly those of ``surveynav process --out``; the extra columns add the
+UTC time, the GPS week and second of week, the estimated IMU biases, the wander angle and the
+bias-corrected body specific force and angular rate (what an SBET needs besides the solution
+columns). :func:`surveynav.solution_io.read_solutions_csv` reads both files back, this one with
+the biases, wander angle, specific force and rate. Units are in the column names; angles in
+degrees.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ SOLUTION_COLUMNS = (
 )
 EXTRA_COLUMNS = (
     "utc", "gps_week", "gps_sow_s", "accel_bias_x_ug", "accel_bias_y_ug", "accel_bias_z_ug",
-    "gyro_bias_x_deg_h", "gyro_bias_y_deg_h", "gyro_bias_z_deg_h",
+    "gyro_bias_x_deg_h", "gyro_bias_y_deg_h", "gyro_bias_z_deg_h", "wander_angle_deg",
+    "accel_body_x_m_s2", "accel_body_y_m_s2", "accel_body_z_m_s2",
+    "rate_body_x_deg_s", "rate_body_y_deg_s", "rate_body_z_deg_s",
 )
 _G0 = 9.80665  # m/s^2 per g, for micro-g
 _DEG_H = math.degrees(1.0) * 3600.0  # (deg/h) per (rad/s)
@@ -44,6 +49,8 @@ def _row(sol: Solution, week: int) -> list[str]:
         f"{full % SECONDS_PER_WEEK:.4f}",
         *(f"{b / _G0 * 1e6:.3f}" for b in sol.accel_bias),
         *(f"{b * _DEG_H:.5f}" for b in sol.gyro_bias),
+        f"{d(sol.wander_angle):.9f}", *(f"{a:.6f}" for a in sol.accel_body),
+        *(f"{d(w):.8f}" for w in sol.rate_body),
     ]
     return values
 
