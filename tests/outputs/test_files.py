@@ -125,3 +125,19 @@ def test_a_csv_with_other_columns_is_refused(tmp_path):
     path.write_text("t,lat,lon\n1,2,3\n")
     with pytest.raises(DatasetError, match="header differs"):
         read_solutions_csv(path)
+
+
+def test_sbet_from_a_solution_csv_without_specific_force(tmp_path, track):
+    """A `process --out` CSV has neither wander angle nor specific force: the SBET then has
+    wander 0 with x/y north/east (consistent: true heading = platform heading), and zero body
+    acceleration instead of gravity alone."""
+    from surveynav.outputs.sbet import sbet_record
+    from surveynav.solution_io import read_solutions_csv, write_solutions_csv
+
+    path = tmp_path / "solution.csv"
+    write_solutions_csv(path, track)
+    sol = read_solutions_csv(path)[3]
+    rec = sbet_record(sol)
+    assert rec[10] == 0.0 and rec[9] == pytest.approx(track[3].heading, abs=1e-8)
+    assert rec[4:6] == pytest.approx(track[3].vel_ned[:2], abs=1e-4)
+    assert rec[11:14] == (0.0, 0.0, 0.0)

@@ -64,9 +64,15 @@ def sbet_record(sol: Solution) -> tuple[float, ...]:
     alpha = sol.wander_angle
     vn, ve, vd = sol.vel_ned
     ca, sa = math.cos(alpha), math.sin(alpha)
-    # Kinematic acceleration: specific force plus gravity, resolved in the body frame.
-    g_b = _mat_gb(sol.roll, sol.pitch, sol.heading).T @ np.array([0.0, 0.0, gravity(sol.lat, sol.h)])
-    acc = np.asarray(sol.accel_body) + g_b
+    # Kinematic acceleration: specific force plus gravity, resolved in the body frame. A solution
+    # read from a `process --out` CSV has no specific force (all exactly 0, which no vehicle on
+    # the ground measures): write 0 rather than gravity alone, which would be a 9.8 m/s^2 lie.
+    if any(sol.accel_body):
+        g_b = _mat_gb(sol.roll, sol.pitch, sol.heading).T @ np.array(
+            [0.0, 0.0, gravity(sol.lat, sol.h)])
+        acc = np.asarray(sol.accel_body) + g_b
+    else:
+        acc = np.zeros(3)
     platform = (sol.heading - alpha) % (2.0 * math.pi)
     return (seconds_of_week(sol.t), sol.lat, sol.lon, sol.h, vn * ca + ve * sa, -vn * sa + ve * ca,
             vd, sol.roll, sol.pitch, platform, -alpha, float(acc[0]), float(acc[1]),
