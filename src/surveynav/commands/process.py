@@ -85,9 +85,12 @@ def run(args: argparse.Namespace) -> int:
               "solution_csv": str(out), "imu_samples": result.imu_samples, "solutions": len(result.solutions),
               "duration_s": result.duration_s, "wall_s": wall, "engine_s": result.engine_s,
               "realtime_factor": result.duration_s / wall if wall > 0 else None}
-    keys = ("horizontal_rms_m", "vertical_rms_m", "cep50_m", "outages", "outage_max_horizontal_rms_m")
+    keys = ("horizontal_rms_m", "vertical_rms_m", "cep50_m", "outages", "outage_max_horizontal_rms_m",
+            "outage_max_error_growth_m", "outage_max_chord_departure_m", "outage_max_drift_m")
     report.update({k: None for k in keys})
-    report["outages"] = [{"start_s": a, "end_s": b, "max_horizontal_error_m": None} for a, b in outages]
+    report["outages"] = [{"start_s": a, "end_s": b, "max_horizontal_error_m": None,
+                          "error_growth_m": None, "chord_departure_m": None, "drift_m": None}
+                         for a, b in outages]
     if ds.truth is not None:
         report.update(evaluate(result.solutions, ds.truth, outages=outages,
                                motion_start_t=ds.config.motion_start_t, t0=result.t0))
@@ -123,6 +126,7 @@ def summary(r: dict) -> str:
         rows.append((f"outage {o['start_s']:g}-{o['end_s']:g} s max", _fmt(o["max_horizontal_error_m"], "m")))
     if r["outages"]:
         rows.append(("outage max rms", _fmt(r["outage_max_horizontal_rms_m"], "m")))
+        rows.append(("outage drift rms", _fmt(r.get("outage_max_drift_m"), "m")))
     rows.append(("solution", r["solution_csv"]))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

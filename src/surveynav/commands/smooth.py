@@ -92,8 +92,9 @@ def summary(r: dict) -> str:
     f = r["forward"]
     rows = [("", "forward", r["method"])]
     for key, unit in (("horizontal_rms_m", "m"), ("vertical_rms_m", "m"), ("cep50_m", "m"),
-                      ("outage_max_horizontal_rms_m", "m"), ("outage_max_error_growth_m", "m")):
-        if key in r:  # the growth figure needs truth
+                      ("outage_max_horizontal_rms_m", "m"), ("outage_max_error_growth_m", "m"),
+                      ("outage_max_chord_departure_m", "m"), ("outage_max_drift_m", "m")):
+        if key in r:  # the drift figures need truth
             rows.append((key, _fmt(f.get(key), unit), _fmt(r[key], unit)))
     for fo, so in zip(f["outages"], r["outages"]):
         rows.append((f"outage {so['start_s']:g}-{so['end_s']:g} s max",
