@@ -1,6 +1,6 @@
 """The navigation daemon: an asyncio loop around :class:`~.pipeline.Pipeline`.
 
-One task (reader) per driver, the merge timer, a status tick (1 Hz by default: status topic,
+One task (reader) per driver, a status tick (1 Hz by default: status topic,
 sd_notify STATUS and WATCHDOG, clock holdover), the publisher and the live outputs. Start-up:
 sources are opened; samples flow as soon as time sync can stamp them; the engine aligns (or
 starts from the configured state); mode changes are logged and published. SIGTERM/SIGINT stop
