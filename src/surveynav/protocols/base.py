@@ -51,6 +51,10 @@ class StreamParser:
         while (frame := self._next_frame()) is not None:
             yield from self._records(frame)
 
+    def feed_all(self, data: bytes) -> list[tuple[bytes, object]]:
+        """:meth:`feed` as a list (a parser may do this faster than iterating ``feed``)."""
+        return list(self.feed(data))
+
     def _next_frame(self):
         """Take the next complete frame off the buffer, or None until more bytes arrive."""
         raise NotImplementedError

@@ -36,15 +36,15 @@ datagram per ``feed``. Segmented datagrams (type 1) are counted and dropped.
 from __future__ import annotations
 
 import datetime as _dt
-import enum
 import struct
 from dataclasses import dataclass
 from typing import Iterator
 
-from ..config import TomlSection, load_toml
 from .base import StreamParser
+from .ch10_map import (COUNTER_SLOT, RTC_HZ, SLOT, STATUS_SLOT, FieldMap, InsMap, MessageDecoder,
+                       MessageMap, Quantity, load_ins_map)
 from .crc import sum16_le
-from .imu_frames import CounterTracker, ImuRecord, Mounting, mounting_from_toml
+from .imu_frames import CounterTracker, ImuRecord
 
 SYNC = b"\x25\xeb"
 HEADER_LEN = 24
@@ -52,7 +52,6 @@ SECONDARY_LEN = 12
 DATA_TYPE_1553_F1 = 0x19
 DATA_TYPE_VERSION = 0x06  # IRIG 106-07, the oldest edition whose header every recorder reads
 MAX_PACKET_LEN = 524_288  # the standard's limit for one packet; a larger claim is garbage
-RTC_HZ = 10_000_000
 RTC_MASK = (1 << 48) - 1  # the relative time counter wraps after 48 bits (325 days at 10 MHz)
 UDP_HEADER = struct.Struct("<I")
 UDP_VERSION = 1
@@ -66,6 +65,16 @@ BSW_ERRORS = (1 << 12) | (1 << 10) | (1 << 9) | (1 << 5) | (1 << 4) | (1 << 3)
 BSW_RT_TO_RT = 1 << 11
 HEADER_STRUCT = struct.Struct("<HHIIBBBB6sH")
 MESSAGE_HEADER = struct.Struct("<QHHH")
+# The parser's own views of the same layouts: the header without the sync word and with the
+# 48-bit RTC as its low 32 and high 16 bits (no bytes object to convert), the 11 words the
+# header checksum sums, a message's time stamp and block status word, and its command word.
+_HEADER = struct.Struct("<2xHIIBBBBIHH")
+_HEADER_WORDS = struct.Struct("<11H")
+_MESSAGE_TIME_STATUS = struct.Struct("<QH")
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_INCREMENT_SLOTS = tuple(SLOT[q] for q in Quantity)[:6]
+_BAD = object()  # Ch10Parser._frame_at: no valid packet starts here
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,163 +194,47 @@ def _data_checksum_ok(kind: int, body: bytes) -> bool:
     return total & ((1 << (8 * size)) - 1) == stored
 
 
-def parse_1553_body(body: bytes) -> list[BusMessage]:
-    """CSDW + messages -> BusMessages; ValueError when the lengths do not add up."""
-    if len(body) < 4:
-        raise ValueError("no channel-specific data word")
-    count = int.from_bytes(body[:4], "little") & 0xFFFFFF
-    out, i = [], 4
+def message_spans(buf, start: int, end: int) -> list[tuple[int, int]] | None:
+    """``(offset, length)`` of every message of the 1553 body at ``buf[start:end]``.
+
+    ``offset`` is where the message's 14-byte header starts, ``length`` the bytes of its words.
+    None when the lengths do not add up (the whole packet is then a bad frame).
+    """
+    if end - start < 4:
+        return None
+    count = _U32.unpack_from(buf, start)[0] & 0xFFFFFF
+    out, i = [], start + 4
     for _ in range(count):
-        if i + MESSAGE_HEADER.size > len(body):
-            raise ValueError("message header past the end of the packet")
-        ipts, bsw, gaps, length = MESSAGE_HEADER.unpack_from(body, i)
-        i += MESSAGE_HEADER.size
-        if length % 2 or i + length > len(body):
-            raise ValueError(f"message length {length} invalid")
-        out.append(BusMessage(ipts & RTC_MASK, bsw, gaps,
-                              struct.unpack_from(f"<{length // 2}H", body, i)))
-        i += length
+        if i + 14 > end:
+            return None
+        length = _U16.unpack_from(buf, i + 12)[0]
+        if length % 2 or i + 14 + length > end:
+            return None
+        out.append((i, length))
+        i += 14 + length
     return out
 
 
-class Quantity(enum.Enum):
-    DTHETA_X = "dtheta_x"
-    DTHETA_Y = "dtheta_y"
-    DTHETA_Z = "dtheta_z"
-    DVEL_X = "dvel_x"
-    DVEL_Y = "dvel_y"
-    DVEL_Z = "dvel_z"
-    STATUS = "status"
-    COUNTER = "counter"
-
-
-_INCREMENTS = tuple(Quantity)[:6]
-
-
-@dataclass(frozen=True, slots=True)
-class FieldMap:
-    quantity: Quantity
-    word: int  # index of the first data word
-    words: int  # 1 or 2 (16 or 32 bits)
-    signed: bool  # two's complement
-    lsb: float  # value of one LSB in SI units (rad, m/s; 1 for status and counter)
-    msw_first: bool  # most significant word first
-
-    def decode(self, data: tuple[int, ...]) -> float | int:
-        ws = data[self.word:self.word + self.words]
-        if not self.msw_first:
-            ws = ws[::-1]
-        raw = 0
-        for w in ws:
-            raw = (raw << 16) | w
-        bits = 16 * self.words
-        if self.signed and raw >> (bits - 1):
-            raw -= 1 << bits
-        return raw if self.integer else raw * self.lsb
-
-    @property
-    def integer(self) -> bool:
-        """Status and counter are passed through as integers, not scaled."""
-        return self.quantity is Quantity.STATUS or self.quantity is Quantity.COUNTER
-
-    def encode(self, value: float | int) -> list[int]:
-        bits = 16 * self.words
-        raw = int(value) if self.integer else round(value / self.lsb)
-        lo, hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if self.signed else (0, (1 << bits) - 1)
-        raw = min(max(raw, lo), hi) & ((1 << bits) - 1)
-        ws = [(raw >> (16 * k)) & 0xFFFF for k in reversed(range(self.words))]
-        return ws if self.msw_first else ws[::-1]
-
-
-@dataclass(frozen=True, slots=True)
-class MessageMap:
-    name: str
-    rt_address: int
-    subaddress: int
-    transmit: bool
-    word_count: int
-    fields: tuple[FieldMap, ...]
-
-    def key(self) -> tuple[int, int, bool]:
-        return (self.rt_address, self.subaddress, self.transmit)
-
-
-@dataclass(frozen=True, slots=True)
-class InsMap:
-    """Which 1553 messages carry which quantity, read from ``drivers/ins-1553.toml``.
-
-    A record is emitted when the *last* listed message arrives, with the latest values of the
-    others (the bus controller polls them in the listed order within one minor frame).
-    """
-
-    messages: tuple[MessageMap, ...]
-    channel_id: int | None  # None: any channel
-    rtc_hz: int
-    mounting: Mounting
-
-    @property
-    def counter_modulus(self) -> int | None:
-        for m in self.messages:
-            for f in m.fields:
-                if f.quantity is Quantity.COUNTER:
-                    return 1 << (16 * f.words)
-        return None
-
-
-def load_ins_map(path: str) -> InsMap:
-    root = load_toml(path)
-    bridge = root.section("bridge")
-    channel = bridge.int("channel_id", 0, min=0, max=0xFFFF)
-    rtc_hz = bridge.int("rtc_hz", RTC_HZ, min=1)
-    bridge.finish()
-    mount = root.section("mounting")
-    mounting = mounting_from_toml(mount)
-    mount.finish()
-    tables = root.list("message")
-    for i, t in enumerate(tables):
-        if not isinstance(t, dict):
-            raise root.error(f"message[{i}]", t, "expected a table")
-    messages = tuple(_message_map(TomlSection(root.file, f"message[{i}]", t))
-                     for i, t in enumerate(tables))
-    root.finish()
-    if not messages:
-        raise root.error("message", tables, "at least one [[message]] is needed")
-    have = {f.quantity for m in messages for f in m.fields}
-    missing = [q.value for q in _INCREMENTS if q not in have]
-    if missing:
-        raise root.error("message", "...", f"no field for {', '.join(missing)}")
-    return InsMap(messages, channel or None, rtc_hz, mounting)
-
-
-def _message_map(s: TomlSection) -> MessageMap:
-    name = s.str("name")
-    rt = s.int("rt_address", min=0, max=30)  # 31 is the broadcast address
-    sa = s.int("subaddress", min=1, max=30)  # 0 and 31 are mode codes
-    transmit = s.bool("transmit", True)
-    wc = s.int("word_count", min=1, max=32)
-    fields = []
-    for i, t in enumerate(s.list("field")):
-        fs = TomlSection(s.file, f"{s.prefix}.field[{i}]", t if isinstance(t, dict) else {})
-        fields.append(_field_map(fs, wc))
-    s.finish()
-    return MessageMap(name, rt, sa, transmit, wc, tuple(fields))
-
-
-def _field_map(s: TomlSection, word_count: int) -> FieldMap:
-    quantity = Quantity(s.str("quantity", choices=tuple(q.value for q in Quantity)))
-    word = s.int("word", min=0, max=31)
-    words = s.int("words", 1, min=1, max=2)
-    if word + words > word_count:
-        raise s.error("word", word, f"field runs past word_count {word_count}")
-    signed = s.bool("signed", quantity not in (Quantity.STATUS, Quantity.COUNTER))
-    lsb = s.float("lsb", 1.0, positive=True)
-    order = s.str("word_order", "msw_first", choices=("msw_first", "lsw_first"))
-    s.finish()
-    return FieldMap(quantity, word, words, signed, lsb, order == "msw_first")
+def parse_1553_body(body: bytes) -> list[BusMessage]:
+    """CSDW + messages -> BusMessages; ValueError when the lengths do not add up."""
+    spans = message_spans(body, 0, len(body))
+    if spans is None:
+        raise ValueError("message lengths do not add up to the packet")
+    out = []
+    for i, length in spans:
+        ipts, bsw, gaps, _ = MESSAGE_HEADER.unpack_from(body, i)
+        out.append(BusMessage(ipts & RTC_MASK, bsw, gaps, struct.unpack_from(f"<{length // 2}H", body, i + 14)))
+    return out
 
 
 class Ch10Parser(StreamParser):
-    """Chapter 10 packets (a .ch10 file, or UDP payloads) -> ``(raw, ImuRecord | Ch10Time)``."""
+    """Chapter 10 packets (a .ch10 file, or UDP payloads) -> ``(raw, ImuRecord | Ch10Time)``.
+
+    The hot path (a replay decodes 100 packets per second of log) works on offsets into the raw
+    packet: no header or message objects, the map's messages keyed by bits 15-5 of the command
+    word and decoded by their precompiled :class:`MessageDecoder`, the latest values in a list
+    by quantity slot.
+    """
 
     def __init__(self, ins_map: InsMap, *, year: int | None = None) -> None:
         self.map = ins_map
@@ -352,82 +245,123 @@ class Ch10Parser(StreamParser):
         self.other_packets = 0  # good packets of other data types or channels (time, other buses)
         self.bus_errors = 0  # 1553 messages the bridge flagged with an error bit
         self.packets_lost = 0  # from gaps in the per-channel sequence number
-        self._by_key = {m.key(): m for m in ins_map.messages}
-        self._trigger = ins_map.messages[-1].key()
-        # keyed by the quantity's name: Enum hashing is slow enough to matter at replay speed
-        self._values: dict[str, float | int] = {}
-        self._names = {id(f): f.quantity.value for m in ins_map.messages for f in m.fields}
+        self._decoders = {_command_key(m): MessageDecoder(m) for m in ins_map.messages}
+        self._trigger = _command_key(ins_map.messages[-1])
+        self._values: list[float | int | None] = [None] * len(SLOT)
         self._complete = False  # every increment seen at least once
         self._last_seq: dict[int, int] = {}
+        # Rotating by the identity matrix gives back the same floats (decoded values are finite
+        # and, with a positive LSB, never -0.0), so it is skipped.
+        self._rotate = not (ins_map.mounting.is_identity and all(
+            f.lsb > 0 for m in ins_map.messages for f in m.fields))
 
-    def _records(self, packet: tuple[bytes, PacketHeader, bytes]) -> Iterator[tuple[bytes, ImuRecord | Ch10Time]]:
-        raw, header, body = packet
-        for record in self._decode(header, body):
-            yield raw, record
+    def feed(self, data: bytes) -> Iterator[tuple[bytes, ImuRecord | Ch10Time]]:
+        """As :meth:`StreamParser.feed`; the packets of ``data`` are decoded when iteration starts."""
+        yield from self.feed_all(data)
 
-    def _next_frame(self) -> tuple[bytes, PacketHeader, bytes] | None:
-        buf = self._buf
-        while True:
-            start = buf.find(SYNC)
-            if start < 0:
-                self._skip(len(buf) - (1 if buf.endswith(SYNC[:1]) else 0))
-                return None
-            self._skip(start)
-            if len(buf) < HEADER_LEN:
-                return None
-            h = parse_header(bytes(buf[:HEADER_LEN]))
-            if h is None or not (HEADER_LEN + h.data_length <= h.packet_length <= MAX_PACKET_LEN) \
-                    or h.packet_length % 4:
-                self._bad()
+    def feed_all(self, data: bytes) -> list[tuple[bytes, ImuRecord | Ch10Time]]:
+        """Every complete packet's ``(raw, record)`` pairs, as a list.
+
+        The framing of :class:`StreamParser` (find the sync word, drop and count what cannot
+        start a packet, keep an incomplete tail), done on offsets into the bytes rather than by
+        deleting from the buffer: a UDP datagram is one whole packet, which is then decoded
+        without being copied.
+        """
+        stats = self.stats
+        stats.bytes += len(data)
+        if self._buf:
+            self._buf += data
+            data = bytes(self._buf)
+        elif type(data) is not bytes:
+            data = bytes(data)
+        out: list[tuple[bytes, ImuRecord | Ch10Time]] = []
+        pos, end = 0, len(data)
+        while pos < end:
+            start = data.find(SYNC, pos)
+            if start < 0:  # keep a last 0x25: it may be the first half of a sync word
+                start = end - 1 if data[end - 1] == SYNC[0] else end
+                stats.skipped_bytes += start - pos
+                pos = start
+                break
+            stats.skipped_bytes += start - pos
+            pos = start
+            frame = self._frame_at(data, pos, end)
+            if frame is None:
+                break
+            if frame is _BAD:
+                stats.bad_frames += 1
+                stats.skipped_bytes += 1
+                pos += 1
                 continue
-            if len(buf) < h.packet_length:
-                return None
-            raw = bytes(buf[:h.packet_length])
-            body = self._body(h, raw)
-            if body is None:
-                self._bad()
-                continue
-            del buf[:h.packet_length]
-            return raw, h, body
+            raw, h, body = frame
+            pos += len(raw)
+            for record in self._decode(h, raw, body):
+                out.append((raw, record))
+        if pos < end:
+            self._buf = bytearray(data[pos:])
+        elif self._buf:
+            self._buf = bytearray()
+        return out
+
+    def _frame_at(self, data: bytes, pos: int, end: int):
+        """The packet starting (with its sync word) at ``data[pos]``: ``(raw, header fields as
+        _HEADER unpacks them, offset of the body in raw)``; ``_BAD`` if no valid packet starts
+        there; None if more bytes are needed to tell."""
+        if end - pos < HEADER_LEN:
+            return None
+        h = _HEADER.unpack_from(data, pos)
+        plen = h[1]
+        if sum(_HEADER_WORDS.unpack_from(data, pos)) & 0xFFFF != h[9] \
+                or not HEADER_LEN + h[2] <= plen <= MAX_PACKET_LEN or plen % 4:
+            return _BAD
+        if end - pos < plen:
+            return None
+        raw = data[pos:pos + plen]  # the very object when the datagram is exactly one packet
+        body = self._body_start(h, raw)
+        return _BAD if body is None else (raw, h, body)
 
     @staticmethod
-    def _body(h: PacketHeader, raw: bytes) -> bytes | None:
+    def _body_start(h: tuple, raw: bytes) -> int | None:
+        flags, dlen, plen = h[5], h[2], h[1]
+        if not flags & 0x83:  # no secondary header, no data checksum: the common case
+            return HEADER_LEN
         start = HEADER_LEN
-        if h.flags & 0x80:
+        if flags & 0x80:
             sec = raw[HEADER_LEN:HEADER_LEN + SECONDARY_LEN]
             if len(sec) < SECONDARY_LEN or sum16_le(sec[:10]) != int.from_bytes(sec[10:], "little"):
                 return None
             start += SECONDARY_LEN
-        if start + h.data_length > h.packet_length or not _data_checksum_ok(h.flags & 3, raw[start:]):
+        if start + dlen > plen or not _data_checksum_ok(flags & 3, raw[start:]):
             return None
-        return raw[start:start + h.data_length]
+        return start
 
-    def _bad(self) -> None:
-        self.stats.bad_frames += 1
-        self._skip(1)
-
-    def _decode(self, h: PacketHeader, body: bytes) -> list[ImuRecord | Ch10Time]:
-        if h.data_type == DATA_TYPE_TIME_F1:
-            return self._decode_time(h, body)
-        if h.data_type != DATA_TYPE_1553_F1 or (self.map.channel_id not in (None, h.channel_id)):
+    def _decode(self, h: tuple, raw: bytes, start: int) -> list[ImuRecord | Ch10Time]:
+        channel, _, dlen, _, seq, flags, dtype = h[:7]
+        if dtype == DATA_TYPE_TIME_F1:
+            return self._decode_time(h[7] | h[8] << 32, raw[start:start + dlen])
+        if dtype != DATA_TYPE_1553_F1 or (self.map.channel_id not in (None, channel)):
             self.stats.frames += 1
             self.other_packets += 1
             return []
-        if h.flags & 0x40:  # time stamps in the secondary header's format: not what bridges send
+        if flags & 0x40:  # time stamps in the secondary header's format: not what bridges send
             self.stats.bad_frames += 1
             return []
-        try:
-            messages = parse_1553_body(body)
-        except ValueError:
+        spans = message_spans(raw, start, start + dlen)
+        if spans is None:
             self.stats.bad_frames += 1
             return []
         self.stats.frames += 1
-        self._track_sequence(h)
-        return [r for r in map(self._on_message, messages) if r is not None]
+        self._track_sequence(channel, seq)
+        out = []
+        for offset, length in spans:
+            record = self._on_message(raw, offset, length)
+            if record is not None:
+                out.append(record)
+        return out
 
-    def _decode_time(self, h: PacketHeader, body: bytes) -> list[Ch10Time]:
+    def _decode_time(self, rtc: int, body: bytes) -> list[Ch10Time]:
         try:
-            record = parse_time_body(body, h.rtc * 1_000_000_000 // self.map.rtc_hz, self.year)
+            record = parse_time_body(body, rtc * 1_000_000_000 // self.map.rtc_hz, self.year)
         except ValueError:
             self.stats.bad_frames += 1
             return []
@@ -437,43 +371,61 @@ class Ch10Parser(StreamParser):
             return []
         return [record]
 
-    def _track_sequence(self, h: PacketHeader) -> None:
-        last = self._last_seq.get(h.channel_id)
+    def _track_sequence(self, channel: int, sequence: int) -> None:
+        last = self._last_seq.get(channel)
         if last is not None:
-            self.packets_lost += (h.sequence - last - 1) % 256
-        self._last_seq[h.channel_id] = h.sequence
+            self.packets_lost += (sequence - last - 1) % 256
+        self._last_seq[channel] = sequence
 
-    def _on_message(self, m: BusMessage) -> ImuRecord | None:
-        spec = self._by_key.get(m.key())
-        if spec is None:
+    def _on_message(self, raw: bytes, offset: int, length: int) -> ImuRecord | None:
+        """The message whose header is at ``raw[offset:]`` (see :class:`BusMessage` for the words)."""
+        nwords = length >> 1
+        command = _U16.unpack_from(raw, offset + 14)[0] if nwords else 0
+        key = command >> 5
+        decoder = self._decoders.get(key)
+        if decoder is None:
             return None
-        if m.block_status & BSW_ERRORS:
+        ipts, bsw = _MESSAGE_TIME_STATUS.unpack_from(raw, offset)
+        if bsw & BSW_ERRORS:
             self.bus_errors += 1
             return None
-        data = m.data_words()
-        if len(data) < spec.word_count:
+        if bsw & BSW_RT_TO_RT:  # BusMessage.data_words as word offsets and counts
+            first, count = 3, nwords - 4
+        else:
+            first, count = (2 if command & 0x400 else 1), nwords - 2
+        if count < 0:
+            count = 0
+        if count < decoder.word_count:
             self.bus_errors += 1
             return None
-        for f in spec.fields:
-            self._values[self._names[id(f)]] = f.decode(data)
+        values = self._values
+        decoder.decode_into(values, raw, offset + 14 + 2 * first, count)
         if not self._complete:
-            self._complete = all(q.value in self._values for q in _INCREMENTS)
-        if m.key() != self._trigger or not self._complete:
+            self._complete = all(values[s] is not None for s in _INCREMENT_SLOTS)
+        if key != self._trigger or not self._complete:
             return None
-        return self._record(m)
+        return self._record(ipts & RTC_MASK)
 
-    def _record(self, m: BusMessage) -> ImuRecord:
-        v, mount = self._values, self.map.mounting
-        counter = v.get("counter")
-        return ImuRecord(
-            source="ch10",
-            dtheta=mount.apply((v["dtheta_x"], v["dtheta_y"], v["dtheta_z"])),
-            dvel=mount.apply((v["dvel_x"], v["dvel_y"], v["dvel_z"])),
-            counter=None if counter is None else int(counter),
-            time_ns=m.ipts * 1_000_000_000 // self.map.rtc_hz,
-            status=int(v.get("status", 0)),
-            missed=0 if counter is None else self.counter.update(int(counter)),
-        )
+    def _record(self, ipts: int) -> ImuRecord:
+        v = self._values
+        dtheta, dvel = (v[0], v[1], v[2]), (v[3], v[4], v[5])
+        if self._rotate:
+            mount = self.map.mounting
+            dtheta, dvel = mount.apply(dtheta), mount.apply(dvel)
+        counter, status = v[COUNTER_SLOT], v[STATUS_SLOT]
+        if counter is not None:
+            counter = int(counter)
+        return ImuRecord("ch10", dtheta, dvel, counter, ipts * 1_000_000_000 // self.map.rtc_hz,
+                         0 if status is None else int(status),
+                         0 if counter is None else self.counter.update(counter))
+
+
+def _command_key(m: MessageMap) -> int:
+    """Bits 15-5 of the command word addressing ``m`` (RT address, T/R, subaddress); -1 for a
+    map entry no command word can address."""
+    if not (0 <= m.rt_address <= 31 and 0 <= m.subaddress <= 31):
+        return -1
+    return (m.rt_address << 6) | (int(m.transmit) << 5) | m.subaddress
 
 
 class Ch10UdpParser:
@@ -486,16 +438,26 @@ class Ch10UdpParser:
         self.segmented = 0
         self._last: int | None = None
 
-    def feed(self, datagram: bytes) -> Iterator[tuple[bytes, ImuRecord]]:
+    def feed(self, datagram: bytes) -> Iterator[tuple[bytes, ImuRecord | Ch10Time]]:
+        payload = self._payload(datagram)
+        return iter(()) if payload is None else self.packets.feed(payload)
+
+    def feed_all(self, datagram: bytes) -> list[tuple[bytes, ImuRecord | Ch10Time]]:
+        """:meth:`feed` as a list."""
+        payload = self._payload(datagram)
+        return [] if payload is None else self.packets.feed_all(payload)
+
+    def _payload(self, datagram: bytes) -> bytes | None:
+        """The packets of a datagram after its transfer header; None (counted) if there are none."""
         if len(datagram) < UDP_HEADER.size:
             self.stats.bytes += len(datagram)
             self.stats.bad_frames += 1
-            return iter(())
+            return None
         (word,) = UDP_HEADER.unpack_from(datagram)
         if word & 0xF != UDP_VERSION or (word >> 4) & 0xF not in (0, 1):
             self.stats.bytes += len(datagram)
             self.stats.bad_frames += 1
-            return iter(())
+            return None
         seq = word >> 8
         if self._last is not None:
             self.datagrams_lost += (seq - self._last - 1) % (1 << 24)
@@ -503,6 +465,6 @@ class Ch10UdpParser:
         if (word >> 4) & 0xF == 1:
             self.stats.bytes += len(datagram)
             self.segmented += 1
-            return iter(())
+            return None
         self.stats.bytes += UDP_HEADER.size
-        return self.packets.feed(datagram[UDP_HEADER.size:])
+        return datagram[UDP_HEADER.size:]

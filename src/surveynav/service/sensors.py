@@ -73,7 +73,7 @@ class ImuChannel(Channel):
     def parse(self, raw: bytes) -> list[ImuRecord]:
         """The IMU records of ``raw``; the bridge's time packets are kept in :attr:`time_marks`."""
         out = []
-        for _, rec in self.parser.feed(raw):
+        for _, rec in self.parser.feed_all(raw):
             if isinstance(rec, ImuRecord):
                 out.append(rec)
             elif isinstance(rec, Ch10Time):
