@@ -303,6 +303,10 @@ class Ch10Parser(StreamParser):
             self._buf = bytearray()
         return out
 
+    def has_partial_packet(self) -> bool:
+        """Whether bytes of an incomplete packet (or a possible sync byte) wait for the next feed."""
+        return bool(self._buf)
+
     def _frame_at(self, data: bytes, pos: int, end: int):
         """The packet starting (with its sync word) at ``data[pos]``: ``(raw, header fields as
         _HEADER unpacks them, offset of the body in raw)``; ``_BAD`` if no valid packet starts

@@ -18,6 +18,7 @@ from typing import Callable
 
 from ..protocols.base import ParserStats
 from ..protocols.ch10_1553 import Ch10Time, Ch10UdpParser, load_ins_map
+from ..protocols.ch10_batch import DatagramBatch
 from ..protocols.imu_frames import ImuRecord, Mounting
 from ..protocols.nmea import NmeaParser
 from ..settings import ImuProtocol, ImuSettings, GnssSettings
@@ -59,6 +60,30 @@ class Channel:
     def sample(self, record, t: float) -> Sample:
         raise NotImplementedError
 
+    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list, int]:
+        """The engine records a log's reads of this sensor make, and how many reads mismatched.
+
+        ``reads`` are ``(idle_flush, raw, stamps)`` in log order, ``stamps`` the logged
+        ``(t, flag)`` per record the live parser made of ``raw``: each record with flag 0
+        (:class:`~.rawlog.RawFlag` NONE, fed to the engine live) becomes ``sample(record,
+        t).record``. A read whose record count differs from its stamps counts as a mismatch
+        (its records and stamps are paired up to the shorter). Subclasses may do this faster;
+        the result is the same as feeding the reads one by one.
+        """
+        out: list = []
+        mismatches = 0
+        marks = getattr(self, "time_marks", None)
+        for idle_flush, raw, stamps in reads:
+            records = self.flush() if idle_flush else self.parse(raw)
+            if marks:
+                marks.clear()  # the clock was fitted live; its result is in the stamps
+            if len(records) != len(stamps):
+                mismatches += 1
+            for record, (t, flag) in zip(records, stamps):
+                if not flag:
+                    out.append(self.sample(record, t).record)
+        return out, mismatches
+
 
 class ImuChannel(Channel):
     kind = Kind.IMU
@@ -82,6 +107,34 @@ class ImuChannel(Channel):
 
     def sample(self, record: ImuRecord, t: float) -> Sample:
         return Sample(self.name, Kind.IMU, t, ImuSample(t, record.dtheta, record.dvel, record.counter))
+
+    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list[ImuSample], int]:
+        """:meth:`Channel.replay`; a bridge's regular datagrams are decoded column-wise
+        (:mod:`surveynav.protocols.ch10_batch`), the rest one by one, in order."""
+        if not isinstance(self.parser, Ch10UdpParser):
+            return super().replay(reads)
+        batch = DatagramBatch(self.parser, [b"" if flush else raw for flush, raw, _ in reads])
+        regular, buffered = batch.regular, self.parser.packets.has_partial_packet
+        out: list[ImuSample] = []
+        mismatches, i, n = 0, 0, len(reads)
+        while i < n:
+            j = i
+            if not buffered():
+                while j < n and regular[j] and not reads[j][0]:
+                    j += 1
+            if j == i:  # not regular, or the parser holds part of a packet: the usual way
+                got, bad = super().replay(reads[i:i + 1])
+                out += got
+                mismatches += bad
+                i += 1
+                continue
+            for (_, _, stamps), (dtheta, dvel, counter) in zip(reads[i:j], batch.decode(i, j)):
+                if len(stamps) != 1:
+                    mismatches += 1
+                if stamps and not stamps[0][1]:
+                    out.append(ImuSample(stamps[0][0], dtheta, dvel, counter))
+            i = j
+        return out, mismatches
 
     @property
     def missed(self) -> int:
