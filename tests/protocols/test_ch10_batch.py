@@ -107,7 +107,8 @@ def test_clean_bridge_traffic(mounting):
 @pytest.mark.parametrize("seed", range(25))
 def test_damaged_traffic(seed):
     rng = random.Random(seed)
-    assert_same_as_one_by_one(damage(rng, bridge_reads(rng, 300)), (0.0, 0.0, 90.0) if seed % 2 else None)
+    mounting = (0.0, 0.0, 90.0) if seed % 2 else None
+    assert_same_as_one_by_one(damage(rng, bridge_reads(rng, 300)), mounting)
 
 
 def test_a_map_with_no_regular_layout_falls_back():

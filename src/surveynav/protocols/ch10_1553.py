@@ -1,4 +1,7 @@
-"""IRIG 106 Chapter 10 "MIL-STD-1553 Format 1" packets (data type 0x19), and the INS message map.
+"""IRIG 106 Chapter 10 "MIL-STD-1553 Format 1" packets (data type 0x19) -> IMU records.
+
+The INS message map is :mod:`.ch10_map`, time packets :mod:`.ch10_time` (both re-exported here),
+the column-wise replay of a bridge's datagrams :mod:`.ch10_batch`.
 
 Written from the layout in IRIG 106 Chapter 10 (and Chapter 11 in the 2017+ editions); pychapter10
 was evaluated and not used: it reads whole packets from file objects and raises on bad input
@@ -21,12 +24,7 @@ b4 sync type error, b3 invalid word), the gap times word (b15-8 gap 2, b7-0 gap 
 length word (bytes of the words that follow) and the 1553 command, status and data words. Filler
 pads the body to 4 bytes, then the optional data checksum.
 
-Time Data Format 1 packets (data type 0x11) tie the counter to absolute time: the packet header's
-RTC is latched at the second the packet carries (the bridge's 1PPS). CSDW: b9 date format (0 day of
-year, 1 month/year), b8 leap year, b7-4 time format (0 IRIG-B, 4 UTC from GPS, 5 native GPS
-time), b3-0 time source. Body, BCD digits low nibble first in 16-bit words: tens/hundreds of ms,
-seconds, tens of seconds | minutes, tens of minutes, hours, tens of hours | day (and, in the
-month/year format, month | year). They come out as :class:`Ch10Time` records.
+Time Data Format 1 packets (data type 0x11) are decoded by :mod:`.ch10_time`.
 
 Networks carry packets in UDP with a Chapter 10 transfer header, format 1 (u32: b3-0 version 1,
 b7-4 type 0 = whole packets, b31-8 datagram sequence number); :class:`Ch10UdpParser` takes one
@@ -35,7 +33,6 @@ datagram per ``feed``. Segmented datagrams (type 1) are counted and dropped.
 
 from __future__ import annotations
 
-import datetime as _dt
 import struct
 from dataclasses import dataclass
 from typing import Iterator
@@ -43,6 +40,8 @@ from typing import Iterator
 from .base import StreamParser
 from .ch10_map import (COUNTER_SLOT, RTC_HZ, SLOT, STATUS_SLOT, FieldMap, InsMap, MessageDecoder,
                        MessageMap, Quantity, load_ins_map)
+from .ch10_time import (DATA_TYPE_TIME_F1, GPS_EPOCH, TIME_FORMAT_GPS, TIME_FORMAT_UTC_FROM_GPS,
+                        Ch10Time, parse_time_body)
 from .crc import sum16_le
 from .imu_frames import CounterTracker, ImuRecord
 
@@ -56,10 +55,6 @@ RTC_MASK = (1 << 48) - 1  # the relative time counter wraps after 48 bits (325 d
 UDP_HEADER = struct.Struct("<I")
 UDP_VERSION = 1
 
-DATA_TYPE_TIME_F1 = 0x11
-TIME_FORMAT_UTC_FROM_GPS = 4
-TIME_FORMAT_GPS = 5
-GPS_EPOCH = _dt.datetime(1980, 1, 6)
 BSW_BUS_B = 1 << 13
 BSW_ERRORS = (1 << 12) | (1 << 10) | (1 << 9) | (1 << 5) | (1 << 4) | (1 << 3)
 BSW_RT_TO_RT = 1 << 11
@@ -116,62 +111,6 @@ class BusMessage:
         return self.words[1:-1]
 
 
-@dataclass(frozen=True, slots=True)
-class Ch10Time:
-    """A Chapter 10 time packet: the bridge's counter at a whole second of absolute time."""
-
-    rtc_ns: int  # the packet header's RTC, in ns
-    time: _dt.datetime  # naive; UTC or GPS time scale as ``time_format`` says
-    time_format: int  # 4 = UTC from GPS, 5 = native GPS time, 0-2 = IRIG-B/A/G
-    source: int  # 0 internal, 1 external, 15 none
-
-    def gps_ns(self, leap_seconds: int) -> int:
-        """GPS time (ns since 1980-01-06) of the latched second; UTC formats add ``leap_seconds``."""
-        delta = self.time - GPS_EPOCH
-        ns = (delta.days * 86_400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
-        return ns if self.time_format == TIME_FORMAT_GPS else ns + leap_seconds * 1_000_000_000
-
-
-def _bcd(word: int, *widths: int) -> list[int]:
-    out, shift = [], 0
-    for w in widths:
-        out.append((word >> shift) & ((1 << w) - 1))
-        shift += 4
-    if max(out) > 9:
-        raise ValueError(f"not a BCD digit in {word:#06x}")
-    return out
-
-
-def parse_time_body(body: bytes, rtc_ns: int, year: int | None = None) -> Ch10Time | None:
-    """CSDW + BCD time words -> Ch10Time; ValueError when the digits are not a valid time.
-
-    The day-of-year format does not carry the year: it is taken from ``year``, and without one
-    the packet cannot be dated (None).
-    """
-    if len(body) < 10:
-        raise ValueError("time packet too short")
-    csdw = int.from_bytes(body[:4], "little")
-    w = struct.unpack_from("<3H", body, 4)
-    tms, hms, sec, tsec = _bcd(w[0], 4, 4, 4, 3)
-    mins, tmins, hours, thours = _bcd(w[1], 4, 3, 4, 2)
-    if csdw & 0x200:  # month/year format
-        if len(body) < 12:
-            raise ValueError("time packet too short")
-        day, tday, month, tmonth = _bcd(w[2], 4, 2, 4, 1)
-        y = _bcd(struct.unpack_from("<H", body, 10)[0], 4, 4, 4, 2)
-        date = _dt.date(y[0] + 10 * y[1] + 100 * y[2] + 1000 * y[3], month + 10 * tmonth, day + 10 * tday)
-    elif year is None:
-        return None
-    else:
-        day, tday, hday = _bcd(w[2], 4, 4, 2)
-        date = _dt.date(year, 1, 1) + _dt.timedelta(days=day + 10 * tday + 100 * hday - 1)
-        if date.year != year:
-            raise ValueError("day of year past the end of the year")
-    t = _dt.datetime(date.year, date.month, date.day, hours + 10 * thours, mins + 10 * tmins,
-                     sec + 10 * tsec, (tms * 10 + hms * 100) * 1000)
-    return Ch10Time(rtc_ns, t, (csdw >> 4) & 0xF, csdw & 0xF)
-
-
 def parse_header(raw: bytes) -> PacketHeader | None:
     """The header of ``raw[:24]`` if its sync and checksum are right, else None."""
     if len(raw) < HEADER_LEN or raw[:2] != SYNC:
@@ -223,7 +162,8 @@ def parse_1553_body(body: bytes) -> list[BusMessage]:
     out = []
     for i, length in spans:
         ipts, bsw, gaps, _ = MESSAGE_HEADER.unpack_from(body, i)
-        out.append(BusMessage(ipts & RTC_MASK, bsw, gaps, struct.unpack_from(f"<{length // 2}H", body, i + 14)))
+        words = struct.unpack_from(f"<{length // 2}H", body, i + 14)
+        out.append(BusMessage(ipts & RTC_MASK, bsw, gaps, words))
     return out
 
 
@@ -472,3 +412,10 @@ class Ch10UdpParser:
             return None
         self.stats.bytes += UDP_HEADER.size
         return datagram[UDP_HEADER.size:]
+
+
+__all__ = [  # with the names of .ch10_map and .ch10_time, which are re-exported from here
+    "BusMessage", "Ch10Parser", "Ch10Time", "Ch10UdpParser", "FieldMap", "InsMap", "MessageMap",
+    "PacketHeader", "Quantity", "load_ins_map", "message_spans", "parse_1553_body", "parse_header",
+    "parse_time_body", "DATA_TYPE_1553_F1", "DATA_TYPE_TIME_F1", "GPS_EPOCH", "HEADER_LEN",
+    "TIME_FORMAT_GPS", "TIME_FORMAT_UTC_FROM_GPS"]

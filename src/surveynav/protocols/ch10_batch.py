@@ -139,7 +139,10 @@ def _template(p, d: bytes) -> _Layout | None:
         if dec is None:
             continue
         bsw = int.from_bytes(raw[offset + 8:offset + 10], "little")
-        first, count = (3, nwords - 4) if bsw & BSW_RT_TO_RT else ((2 if command & 0x400 else 1), nwords - 2)
+        if bsw & BSW_RT_TO_RT:  # as Ch10Parser._on_message
+            first, count = 3, nwords - 4
+        else:
+            first, count = (2 if command & 0x400 else 1), nwords - 2
         if bsw & BSW_ERRORS or count < dec.word_count or dec.struct is None or triggers:
             return None  # an error, a short message, an unusual map, or fields after the sample
         fixed.append((word(offset + 8), BSW_ERRORS | BSW_RT_TO_RT, bsw & BSW_RT_TO_RT))
