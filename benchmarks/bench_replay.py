@@ -4,7 +4,8 @@ A log of the paper drive (100 Hz IMU as 1553 packets, 1 Hz NMEA, 50 Hz encoder f
 stamps the daemon gives them) is written through the daemon's own data path faster than real
 time, then replayed as `surveynav process` does it: load_mcap_dataset (parsers over the raw
 bytes) and run_engine. Real-time factor = recorded duration / wall time, for the whole and for
-each part.
+each part; then, on fresh channels, the parts of the parsing: reading the log, and each sensor's
+``Channel.replay``.
 
     .venv/bin/python benchmarks/bench_replay.py [--duration 600]
 """
@@ -51,6 +52,7 @@ def main() -> int:
         print(f"  run_engine                                 {t2 - t1:6.2f} s  RTF {span / (t2 - t1):7.0f} x")
         print(f"  process (both)                             {t2 - t0:6.2f} s  RTF {span / (t2 - t0):7.0f} x"
               f"   ({len(res.solutions)} solutions)")
+        _per_channel(log, span)
         if args.cli:
             c0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "surveynav.cli", "process", str(log)],
@@ -58,6 +60,34 @@ def main() -> int:
             c = time.perf_counter() - c0
             print(f"  `surveynav process FILE.mcap` (start-up included) {c:6.2f} s  RTF {span / c:7.0f} x")
     return 0
+
+
+def _per_channel(log: Path, span: float) -> None:
+    """Where load_mcap_dataset's time goes: reading and splitting the log, then each channel's
+    Channel.replay (parsers over the raw bytes, records -> engine samples) on fresh channels."""
+    import json
+
+    from surveynav.service.rawlog import (RAW_ENCODING, ChunkFlag, decode_raw, read_messages,
+                                          read_metadata)
+    from surveynav.service.recipe import REPLAY_KEY, channels_from_recipe, temp_workdir
+
+    t0 = time.perf_counter()
+    reads: dict[str, list] = {}
+    for topic, encoding, data, _ in read_messages(log):
+        if encoding == RAW_ENCODING:
+            rec = decode_raw(topic, data)
+            flush = bool(rec.flags & ChunkFlag.IDLE_FLUSH)
+            reads.setdefault(topic, []).append((flush, rec.raw, rec.stamps))
+    t1 = time.perf_counter()
+    print(f"    of which read_messages + decode_raw        {t1 - t0:6.2f} s  RTF {span / (t1 - t0):7.0f} x")
+    recipe = json.loads(read_metadata(log)[REPLAY_KEY]["recipe"])
+    with temp_workdir() as work:
+        channels = channels_from_recipe(recipe, Path(work))
+        for name, ch in channels.items():
+            c0 = time.perf_counter()
+            ch.replay(reads.get(name, []))
+            c = time.perf_counter() - c0
+            print(f"    of which {name + ' Channel.replay':<34s}{c:6.2f} s  RTF {span / c:7.0f} x")
 
 
 if __name__ == "__main__":
