@@ -102,6 +102,8 @@ def test_clean_bridge_traffic(mounting):
     assert len(samples) == 450 and mismatches == 0
     batch = DatagramBatch(channel(mounting).parser, [raw for _, raw, _ in reads])
     assert sum(batch.regular) == 450  # every IMU datagram took the column-wise path
+    time_first = [r for r in reads if not r[2]] + [r for r in reads if r[2]]
+    assert sum(DatagramBatch(channel().parser, [raw for _, raw, _ in time_first]).regular) == 450
 
 
 @pytest.mark.parametrize("seed", range(25))

@@ -100,12 +100,18 @@ class _Layout:
         return ok & (header == w[:, 13])
 
 
+_TEMPLATE_TRIES = 16  # datagrams looked at for a layout: a time packet or two may come first
+
+
 def _layout(parser: Ch10UdpParser, datagrams: list[bytes]) -> _Layout | None:
     """The layout of the first datagram that is one whole 1553 packet decoding to one sample."""
-    p = parser.packets
+    tries = 0
     for d in datagrams:
         if len(d) >= UDP_HEADER.size + HEADER_LEN and d[4:6] == SYNC:
-            return _template(p, d)
+            layout = _template(parser.packets, d)
+            tries += 1
+            if layout is not None or tries == _TEMPLATE_TRIES:
+                return layout
     return None
 
 
