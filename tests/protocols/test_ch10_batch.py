@@ -98,8 +98,9 @@ def assert_same_as_one_by_one(reads, mounting=None):
 @pytest.mark.parametrize("mounting", [None, (1.0, -2.0, 30.0)])
 def test_clean_bridge_traffic(mounting):
     reads = bridge_reads(random.Random(1), 450)
-    samples, mismatches = assert_same_as_one_by_one(reads, mounting)
+    samples, origin, mismatches = assert_same_as_one_by_one(reads, mounting)
     assert len(samples) == 450 and mismatches == 0
+    assert [reads[k][2][0][0] for k in origin] == [s.t for s in samples]  # the read it came from
     batch = DatagramBatch(channel(mounting).parser, [raw for _, raw, _ in reads])
     assert sum(batch.regular) == 450  # every IMU datagram took the column-wise path
     time_first = [r for r in reads if not r[2]] + [r for r in reads if r[2]]
@@ -115,4 +116,4 @@ def test_damaged_traffic(seed):
 
 def test_a_map_with_no_regular_layout_falls_back():
     reads = [(False, imu_encode.encode_udp(b"\x25\xeb" + bytes(60), 0), ((1.0, 0),)), (True, b"", ())]
-    assert assert_same_as_one_by_one(reads) == ([], 1)
+    assert assert_same_as_one_by_one(reads) == ([], [], 1)

@@ -60,8 +60,9 @@ class Channel:
     def sample(self, record, t: float) -> Sample:
         raise NotImplementedError
 
-    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list, int]:
-        """The engine records a log's reads of this sensor make, and how many reads mismatched.
+    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list, list[int], int]:
+        """The engine records a log's reads of this sensor make, the index in ``reads`` of the
+        read each came from (to interleave channels in log order), and how many reads mismatched.
 
         ``reads`` are ``(idle_flush, raw, stamps)`` in log order, ``stamps`` the logged
         ``(t, flag)`` per record the live parser made of ``raw``: each record with flag 0
@@ -71,9 +72,10 @@ class Channel:
         the result is the same as feeding the reads one by one.
         """
         out: list = []
+        origin: list[int] = []
         mismatches = 0
         marks = getattr(self, "time_marks", None)
-        for idle_flush, raw, stamps in reads:
+        for k, (idle_flush, raw, stamps) in enumerate(reads):
             records = self.flush() if idle_flush else self.parse(raw)
             if marks:
                 marks.clear()  # the clock was fitted live; its result is in the stamps
@@ -82,7 +84,8 @@ class Channel:
             for record, (t, flag) in zip(records, stamps):
                 if not flag:
                     out.append(self.sample(record, t).record)
-        return out, mismatches
+                    origin.append(k)
+        return out, origin, mismatches
 
 
 class ImuChannel(Channel):
@@ -108,7 +111,7 @@ class ImuChannel(Channel):
     def sample(self, record: ImuRecord, t: float) -> Sample:
         return Sample(self.name, Kind.IMU, t, ImuSample(t, record.dtheta, record.dvel, record.counter))
 
-    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list[ImuSample], int]:
+    def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list[ImuSample], list[int], int]:
         """:meth:`Channel.replay`; a bridge's regular datagrams are decoded column-wise
         (:mod:`surveynav.protocols.ch10_batch`), the rest one by one, in order."""
         if not isinstance(self.parser, Ch10UdpParser):
@@ -116,6 +119,7 @@ class ImuChannel(Channel):
         batch = DatagramBatch(self.parser, [b"" if flush else raw for flush, raw, _ in reads])
         regular, buffered = batch.regular, self.parser.packets.has_partial_packet
         out: list[ImuSample] = []
+        origin: list[int] = []
         mismatches, i, n = 0, 0, len(reads)
         while i < n:
             j = i
@@ -123,18 +127,21 @@ class ImuChannel(Channel):
                 while j < n and regular[j] and not reads[j][0]:
                     j += 1
             if j == i:  # not regular, or the parser holds part of a packet: the usual way
-                got, bad = super().replay(reads[i:i + 1])
+                got, _, bad = super().replay(reads[i:i + 1])
                 out += got
+                origin += [i] * len(got)
                 mismatches += bad
                 i += 1
                 continue
-            for (_, _, stamps), (dtheta, dvel, counter) in zip(reads[i:j], batch.decode(i, j)):
+            for k, (dtheta, dvel, counter) in enumerate(batch.decode(i, j), i):
+                stamps = reads[k][2]
                 if len(stamps) != 1:
                     mismatches += 1
                 if stamps and not stamps[0][1]:
                     out.append(ImuSample(stamps[0][0], dtheta, dvel, counter))
+                    origin.append(k)
             i = j
-        return out, mismatches
+        return out, origin, mismatches
 
     @property
     def missed(self) -> int:
