@@ -23,7 +23,8 @@ def data():
 
 def _arrivals(ds, gnss_lag_s, wheel_lag_s, rng):
     """Every sample with an arrival time: IMU at once, fixes and wheel ticks late by the lags
-    (plus jitter), as a receiver that outputs NMEA after its epoch does."""
+    (plus jitter), as a receiver that outputs NMEA after its epoch does; a negative lag: ahead
+    of the IMU (an IMU behind a slower link), so waiting in the feed across checkpoints."""
     ev = [(s.t, 1, None, s) for s in ds.imu]
     ev += [(f.t + gnss_lag_s + rng.uniform(0, 0.05), 0, Kind.GNSS, f) for f in ds.gnss]
     ev += [(w.t + wheel_lag_s + rng.uniform(0, 0.004), 0, Kind.WHEEL, w) for w in ds.wheel]
@@ -31,8 +32,34 @@ def _arrivals(ds, gnss_lag_s, wheel_lag_s, rng):
     return [(k, r) for _, _, k, r in ev]
 
 
+class RecordingEngine(Engine):
+    """The engine, with the order of what it was given as part of its state (so that a rewind
+    restores it too): the feed must end with exactly the offline sequence of calls. ``calls``
+    chains a hash over (kind, time) of every call: the same value means the same sequence."""
+
+    def __init__(self, config) -> None:
+        super().__init__(config)
+        self.calls = (0, 0)  # (number of calls, hash chain)
+
+    def _called(self, kind: str, t: float) -> None:
+        n, h = self.calls
+        self.calls = (n + 1, hash((h, kind, t)))
+
+    def add_gnss(self, f):
+        self._called("gnss", f.t)
+        super().add_gnss(f)
+
+    def add_wheel(self, w):
+        self._called("wheel", w.t)
+        super().add_wheel(w)
+
+    def add_imu(self, s):
+        self._called("imu", s.t)
+        return super().add_imu(s)
+
+
 def _engine(ds):
-    return Engine(ds.engine_config(record_history=True))
+    return RecordingEngine(ds.engine_config(record_history=True))
 
 
 def test_late_measurements_give_the_offline_engine_bit_for_bit(data):
@@ -40,9 +67,15 @@ def test_late_measurements_give_the_offline_engine_bit_for_bit(data):
     ref = feed_in_time_order(offline, data.imu, data.gnss, data.wheel)
     live = _engine(data)
     feed = LiveFeed(live, horizon_s=0.5, checkpoint_s=0.1)
-    published = feed_in_arrival_order(feed, _arrivals(data, 0.08, 0.003, random.Random(1)))
+    # wheel ticks both ahead of the IMU (queued across checkpoints) and behind it (rewinds)
+    published = feed_in_arrival_order(feed, _arrivals(data, 0.08, -0.03, random.Random(1)))
+    feed2 = LiveFeed(_engine(data), horizon_s=0.5, checkpoint_s=0.1)
+    feed_in_arrival_order(feed2, _arrivals(data, 0.08, 0.003, random.Random(1)))
+    assert feed2.engine.calls == offline.calls
+    assert np.array_equal(feed2.engine._filter.P, offline._filter.P)
     assert feed.counters.rewinds > len(data.gnss) * 0.9  # every fix arrived after its epoch
     assert feed.counters.late == 0 and feed.counters.engine_errors == 0
+    assert live.calls == offline.calls
     assert np.array_equal(live._filter.P, offline._filter.P)
     for name in ('t', 'h', '_c', '_p', '_v'):
         assert getattr(live.nav, name) == getattr(offline.nav, name), name
@@ -77,9 +110,9 @@ def test_the_same_order_replays_to_the_same_solutions(data):
 
 
 def test_a_replay_copies_only_the_checkpoints_it_rewinds_to(data):
-    """feed_in_arrival_order plans the checkpoints from the times; the solutions are those of a
-    feed that keeps every checkpoint, and far fewer copies are made (the fixes are late, the
-    wheel ticks on time: -4 ms lag plus up to 4 ms jitter)."""
+    """feed_in_arrival_order plans its checkpoints (just before each late measurement); the
+    solutions are those of the daemon's feed, with far fewer copies and less re-fed (the fixes
+    are late, the wheel ticks mostly on time: -4 ms lag plus up to 4 ms jitter)."""
     arrivals = _arrivals(data, 0.08, -0.004, random.Random(3))
     full = LiveFeed(_engine(data), 0.5)
     every = []
@@ -95,6 +128,9 @@ def test_a_replay_copies_only_the_checkpoints_it_rewinds_to(data):
     real_copy = planned._copy
     planned._copy = lambda e: copies.append(1) or real_copy(e)
     assert feed_in_arrival_order(planned, arrivals) == every
-    assert planned.counters == full.counters and planned.counters.rewinds > 0.9 * len(data.gnss)
+    p, f = planned.counters, full.counters
+    assert (p.rewinds, p.late) == (f.rewinds, f.late) and p.rewinds > 0.9 * len(data.gnss)
+    assert p.refed < 0.7 * f.refed
+    assert len(copies) == len(planned.plan) <= p.rewinds
     due = (data.imu[-1].t - data.imu[0].t) / 0.1  # checkpoints the daemon copies
     assert len(copies) < 0.3 * due

@@ -64,7 +64,7 @@ class FeedCounters:
 class _Checkpoint:
     t: float  # GPS s of the IMU sample just fed
     journal_len: int
-    engine: bytes | None  # the engine pickled (config and history by reference); None: not kept
+    engine: bytes  # the engine pickled (config and history by reference)
     pending: tuple[list, list, list]
     history_len: int
 
@@ -79,20 +79,20 @@ class LiveFeed:
     horizon_s : s of GPS time behind the newest IMU sample within which measurements are still
         merged in time order.
     checkpoint_s : s of GPS time between checkpoints (a rewind re-feeds up to this much more).
-    keep : ``keep(t)`` False when no measurement will ever rewind to the checkpoint due at IMU
-        time t, so that its copy can be skipped (a replay knows; see :func:`needed_checkpoints`).
-        The checkpoint times, and so every decision, stay the same.
+    plan : IMU times after which to take checkpoints, instead of every ``checkpoint_s``: a replay
+        knows where its late measurements will rewind to (:func:`planned_checkpoints`). Which
+        checkpoint a rewind restores changes only how much is re-fed, never a result.
     """
 
     def __init__(self, engine, horizon_s: float, checkpoint_s: float = 0.1,
-                 keep: Callable[[float], bool] | None = None) -> None:
+                 plan: set[float] | None = None) -> None:
         if not (horizon_s > 0.0 and checkpoint_s > 0.0):
             raise ValueError(f"horizon_s and checkpoint_s must be positive, not {horizon_s}, "
                              f"{checkpoint_s}")
         self.engine = engine
         self.horizon_s = horizon_s
         self.checkpoint_s = checkpoint_s
-        self.keep = keep
+        self.plan = plan
         self.counters = FeedCounters()
         self.last_error: BaseException | None = None
         self.t = -math.inf  # GPS s of the newest IMU sample fed
@@ -156,17 +156,17 @@ class LiveFeed:
         if refeed:
             self.counters.refed += 1
         cps = self._checkpoints
-        if not cps or t >= cps[-1].t + self.checkpoint_s:
+        if (t in self.plan) if self.plan is not None else (not cps or t >= cps[-1].t + self.checkpoint_s):
             self._checkpoint(t)
         return sol
 
     def _checkpoint(self, t: float) -> None:
         cps = self._checkpoints
-        snap = self._copy(self.engine) if self.keep is None or self.keep(t) else None
-        cps.append(_Checkpoint(t, len(self._journal), snap,
+        cps.append(_Checkpoint(t, len(self._journal), self._copy(self.engine),
                                tuple(list(q) for q in self._pending), self._history_len()))
         # keep the newest checkpoint at or before the horizon, so that the horizon is covered
-        old = t - self.horizon_s
+        # (a planned one may serve a measurement up to a checkpoint spacing older than that)
+        old = t - self.horizon_s - (0.0 if self.plan is None else 2.0 * self.checkpoint_s)
         k = 0
         while k + 1 < len(cps) and cps[k + 1].t <= old:
             k += 1
@@ -180,8 +180,6 @@ class LiveFeed:
     def _rewind(self, i: int, kind: Kind, record) -> None:
         self.counters.rewinds += 1
         cp = self._checkpoints[i]
-        if cp.engine is None:
-            raise RuntimeError(f"checkpoint at t={cp.t!r} was not kept: the keep() plan is wrong")
         tail = self._journal[cp.journal_len:]
         del self._journal[cp.journal_len:]
         del self._checkpoints[i + 1:]
@@ -213,38 +211,35 @@ class LiveFeed:
         hist = shared.get("history")
         if hist is not None:
             del hist[cp.history_len:]
+        self._pending = tuple(list(q) for q in cp.pending)
+        self.t = cp.t
 
     def _history_len(self) -> int:
         hist = getattr(self.engine, "history", None)
         return 0 if hist is None else len(hist)
 
 
-def needed_checkpoints(arrivals: Sequence[tuple[Kind | None, object]], horizon_s: float,
-                       checkpoint_s: float, initial: bool = False) -> set[float]:
-    """The IMU times of the checkpoints some measurement of ``arrivals`` will rewind to, found
-    from the times alone by the rules of :class:`LiveFeed` (a rewind takes its checkpoints again
-    at the same times, so the schedule is that of the IMU times)."""
-    needed: set[float] = set()
-    cps: list[float] = []
-    t = -math.inf
+def planned_checkpoints(arrivals: Sequence[tuple[Kind | None, object]],
+                        initial: bool = False) -> set[float]:
+    """For a replay: the IMU times to checkpoint after, one per late measurement of
+    ``arrivals``: the newest IMU sample before its time, so that its rewind re-feeds only what
+    arrived after that (the daemon, not knowing the future, keeps one every 0.1 s)."""
+    plan: set[float] = set()
+    stepped: list[float] = []
     started = not initial
     for kind, rec in arrivals:
         if kind is None:
             if not started:
-                t, started = rec.t, True
-            elif rec.t > t:
-                t = rec.t
-                if not cps or t >= cps[-1] + checkpoint_s:
-                    cps.append(t)
-                    old, k = t - horizon_s, 0
-                    while k + 1 < len(cps) and cps[k + 1] <= old:
-                        k += 1
-                    del cps[:k]
-        elif rec.t <= t:
-            i = bisect.bisect_left(cps, rec.t) - 1
-            if i >= 0:
-                needed.add(cps[i])
-    return needed
+                started = True
+                stepped.append(rec.t)  # the initial epoch, not a checkpoint (none before it)
+                continue
+            if not stepped or rec.t > stepped[-1]:
+                stepped.append(rec.t)
+        elif stepped and rec.t <= stepped[-1]:
+            i = bisect.bisect_left(stepped, rec.t) - 1
+            if i >= (0 if not initial else 1):
+                plan.add(stepped[i])
+    return plan
 
 
 def feed_in_arrival_order(feed: LiveFeed, arrivals: Iterable[tuple[Kind | None, object]],
@@ -252,10 +247,10 @@ def feed_in_arrival_order(feed: LiveFeed, arrivals: Iterable[tuple[Kind | None, 
     """Feed ``(kind, record)`` pairs (kind None: an IMU sample) in the given order, as the daemon
     does; the solutions it would have published. ``initial`` ``(lat, lon, h, vel_ned, roll, pitch,
     heading)``: the engine is started from it at the first IMU sample's time instead of aligning.
-    Only the checkpoints a later measurement needs are copied (the list is known in advance)."""
+    Checkpoints are taken only where a later measurement will rewind to (the list is known in
+    advance: :func:`planned_checkpoints`); the results are those of the daemon's feed."""
     arrivals = list(arrivals)
-    needed = needed_checkpoints(arrivals, feed.horizon_s, feed.checkpoint_s, initial is not None)
-    feed.keep = needed.__contains__
+    feed.plan = planned_checkpoints(arrivals, initial is not None)
     out: list[Solution] = []
     started = initial is None
     for kind, rec in arrivals:

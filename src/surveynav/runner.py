@@ -8,6 +8,8 @@ the engine's own option while the fixes keep flowing, as in the paper's experime
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import sys
 import time
 from dataclasses import dataclass
@@ -33,6 +35,21 @@ class RunResult:
     engine_s: float  # s of wall time spent inside the engine loop
     strategy: Strategy
     history: list | None = None  # the engine's FilterStep records, when record_history was set
+
+
+@contextlib.contextmanager
+def _collector_sees_only_new_objects():
+    """The data set (10^5-10^6 records, none in a reference cycle) out of the garbage
+    collector's full passes while the engine runs: they walked it again and again (10-20 % of
+    a long run). Left alone if the caller froze objects itself."""
+    if gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _in_windows(t: float, windows) -> bool:
@@ -70,7 +87,8 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     arrivals = getattr(dataset, "arrivals", None)
     if arrivals is not None:  # a daemon's log: fed as the daemon fed it (surveynav.livefeed)
         began = time.perf_counter()
-        solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
+        with _collector_sees_only_new_objects():
+            solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
         return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
                          duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
                          strategy=strategy, history=engine.history)
@@ -83,7 +101,8 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     wheel = (dataset.wheel or []) if use_odometer else []
     odo = (dataset.odometer or []) if use_odometer else []
     began = time.perf_counter()
-    solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
+    with _collector_sees_only_new_objects():
+        solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
     return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
                      duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
                      strategy=strategy, history=engine.history)

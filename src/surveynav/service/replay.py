@@ -19,6 +19,8 @@ start is the result of everything before it.
 from __future__ import annotations
 
 import dataclasses
+import gc
+import heapq
 import json
 import math
 from pathlib import Path
@@ -30,7 +32,7 @@ from ..errors import DatasetError
 from ..livefeed import Kind as FeedKind
 from ..settings import engine_config_from_json
 from ..types import ImuSample, OdometerSpeed, WheelTicks
-from .rawlog import (RAW_ENCODING, ChunkFlag, RawFlag, decode_raw, read_messages, read_metadata,
+from .rawlog import (RAW_ENCODING, RAW_HEADER, RAW_STAMP, ChunkFlag, read_messages, read_metadata,
                      run_parts)
 from .recipe import REPLAY_KEY, channels_from_recipe, temp_workdir
 from .sensors import Kind
@@ -78,9 +80,13 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     parts = run_parts(path)
     with temp_workdir() as work:
         channels = channels_from_recipe(recipe, Path(work))
-        got = _Collected()
-        for part in parts:
-            _collect(part, channels, got)
+        gc_was_on = gc.isenabled()
+        gc.disable()  # parsing makes no reference cycles; the collector only walks the lists
+        try:
+            got = _collect(parts, channels, _Collected())
+        finally:
+            if gc_was_on:
+                gc.enable()
     if not got.imu:
         raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
@@ -95,43 +101,57 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
         feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1)
 
 
-def _collect(path: Path, channels: dict, got: _Collected) -> _Collected:
-    for topic, encoding, data, _log_ns in read_messages(path):
-        if encoding == RAW_ENCODING:
-            ch = channels.get(topic)
-            if ch is not None:
-                _replay_read(ch, decode_raw(topic, data), got)
-        elif topic == "truth":
-            _add_truth(got, json.loads(data))
-        elif topic == "init":
-            got.init_t = json.loads(data)["t_gps_s"]
+def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
+    """The logged reads grouped by sensor, each sensor's replayed at once
+    (:meth:`~.sensors.Channel.replay`: channels share no parser state), then the accepted
+    samples put back in log order."""
+    reads: dict[str, list] = {name: [] for name in channels}
+    where: dict[str, list[int]] = {name: [] for name in channels}
+    position = 0
+    for path in paths:
+        for topic, encoding, data, _log_ns in read_messages(path):
+            position += 1
+            if encoding == RAW_ENCODING:
+                if topic in reads:
+                    reads[topic].append(_split_raw(data))
+                    where[topic].append(position)
+            elif topic == "truth":
+                _add_truth(got, json.loads(data))
+            elif topic == "init":
+                got.init_t = json.loads(data)["t_gps_s"]
+    lanes = []
+    for name, ch in channels.items():
+        samples, origin, mismatches = ch.replay(reads[name])
+        got.mismatches += mismatches
+        pos = where[name]
+        if ch.kind is Kind.IMU:
+            got.imu += samples
+            kinds = [None] * len(samples)
+        elif ch.kind is Kind.GNSS:
+            got.gnss += samples
+            kinds = [FeedKind.GNSS] * len(samples)
+        else:
+            kinds = [FeedKind.ODOMETER if isinstance(s, OdometerSpeed) else FeedKind.WHEEL
+                     for s in samples]
+            got.odometer += [s for s, k in zip(samples, kinds) if k is FeedKind.ODOMETER]
+            got.wheel += [s for s, k in zip(samples, kinds) if k is FeedKind.WHEEL]
+        lanes.append(zip([pos[k] for k in origin], range(len(samples)), kinds, samples))
+    got.arrivals = [(k, s) for _p, _i, k, s in heapq.merge(*lanes, key=lambda e: e[:2])]
     return got
 
 
-def _replay_read(ch, rec, got: _Collected) -> None:
-    records = ch.flush() if rec.flags & ChunkFlag.IDLE_FLUSH else ch.parse(rec.raw)
-    marks = getattr(ch, "time_marks", None)
-    if marks:
-        marks.clear()  # the clock was fitted live; its result is in the stamps
-    if len(records) != len(rec.stamps):
-        got.mismatches += 1
-    for record, (t, flag) in zip(records, rec.stamps):
-        if flag is not RawFlag.NONE:
-            continue
-        s = ch.sample(record, t).record
-        if ch.kind is Kind.IMU:
-            got.imu.append(s)
-            kind = None
-        elif ch.kind is Kind.GNSS:
-            got.gnss.append(s)
-            kind = FeedKind.GNSS
-        elif isinstance(s, OdometerSpeed):
-            got.odometer.append(s)
-            kind = FeedKind.ODOMETER
-        else:
-            got.wheel.append(s)
-            kind = FeedKind.WHEEL
-        got.arrivals.append((kind, s))
+def _split_raw(data: bytes) -> tuple[bool, bytes, list[tuple[float, int]]]:
+    """``(idle_flush, raw, stamps)`` of a logged read, flags as plain ints (what
+    :meth:`~.sensors.Channel.replay` takes; :func:`~.rawlog.decode_raw` builds enums, slower)."""
+    _host_ns, n, flags = _unpack_header(data)
+    end = _HEADER_SIZE + n * _STAMP_SIZE
+    stamps = list(_iter_stamps(memoryview(data)[_HEADER_SIZE:end]))
+    return bool(flags & _IDLE_FLUSH), data[end:], stamps
+
+
+_unpack_header, _HEADER_SIZE = RAW_HEADER.unpack_from, RAW_HEADER.size
+_iter_stamps, _STAMP_SIZE = RAW_STAMP.iter_unpack, RAW_STAMP.size
+_IDLE_FLUSH = int(ChunkFlag.IDLE_FLUSH)
 
 
 def _add_truth(got: _Collected, msg: dict) -> None:
