@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from surveynav.nav.filter import Block, ErrorStateFilter, inv_small
+from surveynav.nav.filter import Block, ErrorStateFilter, chi2_thresholds, inv_small
 from surveynav.nav.states import N_STATES
 
 
@@ -107,3 +107,10 @@ def test_thresholds_are_chi_square_quantiles(p):
 
     f = ErrorStateFilter(np.ones(N_STATES), p)
     assert f.thresholds[3] == pytest.approx(chi2.ppf(p, 3))
+
+
+@pytest.mark.parametrize("p", [0.95, 0.99, 0.999, 0.9999])
+def test_gate_thresholds_are_scipy_chi2_quantiles_exactly(p):
+    from scipy.stats import chi2
+
+    assert chi2_thresholds(p) == [0.0] + [float(chi2.ppf(p, m)) for m in range(1, 13)]

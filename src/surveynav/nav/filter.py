@@ -71,10 +71,13 @@ def inv_small(s: np.ndarray) -> np.ndarray:
 
 
 def chi2_thresholds(probability: float, max_dim: int = 12) -> list[float]:
-    """Chi-square quantiles ``[0, q(1), ..., q(max_dim)]`` for innovation gating."""
-    from scipy.stats import chi2
+    """Chi-square quantiles ``[0, q(1), ..., q(max_dim)]`` for innovation gating.
 
-    return [0.0] + [float(chi2.ppf(probability, m)) for m in range(1, max_dim + 1)]
+    ``2 gammaincinv(m/2, p)`` is how ``scipy.stats.chi2.ppf`` computes them (the same floats,
+    checked in the tests), without importing ``scipy.stats`` (~0.6 s at every start-up)."""
+    from scipy.special import gammaincinv
+
+    return [0.0] + [float(2.0 * gammaincinv(m / 2.0, probability)) for m in range(1, max_dim + 1)]
 
 
 class ErrorStateFilter:
