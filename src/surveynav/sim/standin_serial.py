@@ -82,11 +82,15 @@ class PtyStandin:
             tmp.symlink_to(self._slave_name)
             tmp.replace(self.link)  # atomic: the driver never sees a half-made link
 
-    def start(self) -> "PtyStandin":
+    def start(self, at_ns: int | None = None) -> "PtyStandin":
+        """Play the schedule from now, or with its time 0 at host ``time.monotonic_ns()`` ``at_ns``
+        (so that it agrees with other stand-ins scheduled from the same anchor)."""
         if self._thread is not None:
             return self
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="pty-standin", daemon=True)
+        start = time.monotonic() if at_ns is None else at_ns / 1e9
+        self._thread = threading.Thread(target=self._run, args=(start,), name="pty-standin",
+                                        daemon=True)
         self._thread.start()
         return self
 
@@ -124,18 +128,24 @@ class PtyStandin:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _run(self) -> None:
-        start = time.monotonic()
+    def _run(self, start: float) -> None:
         index = 0
         while not self._stop.is_set():
             if index >= len(self.schedule) and self.loop and self.schedule:
                 index, start = 0, time.monotonic()
+            now = time.monotonic()
+            if index < len(self.schedule) and now >= start + self.schedule[index][0] / self.speed:
+                # every chunk that is due goes out now, not after the next wait: a serial IMU's
+                # frames must leave at their own times (arrival is what stamps them)
+                while (index < len(self.schedule)
+                       and now >= start + self.schedule[index][0] / self.speed):
+                    self.write(self.schedule[index][1])
+                    index += 1
+                self._pump(0.0)
+                continue
             due = (start + self.schedule[index][0] / self.speed
-                   if index < len(self.schedule) else time.monotonic() + 0.05)
-            self._pump(max(0.0, min(0.05, due - time.monotonic())))
-            if index < len(self.schedule) and time.monotonic() >= due:
-                self.write(self.schedule[index][1])
-                index += 1
+                   if index < len(self.schedule) else now + 0.05)
+            self._pump(max(0.0, min(0.05, due - now)))
 
     def _pump(self, timeout: float) -> None:
         """Send queued bytes and collect what the driver wrote, waiting at most ``timeout``."""
