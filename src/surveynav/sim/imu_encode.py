@@ -55,18 +55,41 @@ def xsens_stream(samples: Iterable[ImuSample], *, mounting: Mounting = Mounting(
                     for i, s in enumerate(samples))
 
 
+# A UART sends 10 bits per byte at 8N1 (start bit, 8 data bits, stop bit).
+BITS_PER_BYTE_8N1 = 10
+
+
+def wire_time_s(n_bytes: int, baud: int) -> float:
+    """Seconds a frame of ``n_bytes`` takes on a serial line at ``baud`` bit/s, 8N1."""
+    return n_bytes * BITS_PER_BYTE_8N1 / baud
+
+
 def serial_schedule(samples: Sequence[ImuSample], kind: str, *,
-                    mounting: Mounting = Mounting()) -> list[tuple[float, bytes]]:
+                    mounting: Mounting = Mounting(), baud: int | None = None,
+                    sample_time_fine0: int = 0) -> list[tuple[float, bytes]]:
     """``[(t_rel_s, frame), ...]`` for :class:`~surveynav.sim.standin_serial.PtyStandin`:
-    one Xsens (``kind="xsens"``) or KVH (``"kvh"``) frame per sample, at the samples' times."""
+    one Xsens (``kind="xsens"``) or KVH (``"kvh"``) frame per sample.
+
+    A frame is due at its sample's time relative to the first sample; with ``baud`` it is due
+    when its last byte would have crossed a line at that rate (the sensor starts sending at the
+    sample's instant), which is when a driver can first decode it: a pty delivers the whole
+    frame at once, so this is how the stand-in shows the daemon a real port's latency
+    (``[imu] latency_s``). Xsens SampleTimeFine starts at ``sample_time_fine0`` (an MTi counts
+    from power-on) and wraps at 2**32 as the sensor's does.
+    """
     if not samples:
         return []
     t0 = samples[0].t
     fine = xsens.SAMPLE_TIME_FINE_NS / 1e9
-    frames = ([xsens_mtdata2(s, i, round((s.t - t0) / fine), mounting=mounting)
-               for i, s in enumerate(samples)] if kind == "xsens"
-              else [kvh_frame(s, i, mounting=mounting) for i, s in enumerate(samples)])
-    return [(s.t - t0, f) for s, f in zip(samples, frames)]
+    if kind == "xsens":
+        frames = [xsens_mtdata2(s, i, sample_time_fine0 + round((s.t - t0) / fine),
+                                mounting=mounting) for i, s in enumerate(samples)]
+    elif kind == "kvh":
+        frames = [kvh_frame(s, i, mounting=mounting) for i, s in enumerate(samples)]
+    else:
+        raise ValueError(f"serial_schedule: kind {kind!r}, expected 'xsens' or 'kvh'")
+    return [(s.t - t0 + (wire_time_s(len(f), baud) if baud else 0.0), f)
+            for s, f in zip(samples, frames)]
 
 
 def kvh_frame(sample: ImuSample, sequence: int, *, mounting: Mounting = Mounting(),
