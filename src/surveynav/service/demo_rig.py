@@ -1,9 +1,11 @@
 """The demo's simulated hardware: the ``paper`` drive played through the stand-ins in real time.
 
-IMU increments go out as Chapter 10 1553 packets on UDP (the bridge stand-in), the receiver's
-NMEA on a pseudo-terminal (behind the link the config names), corrections from the loopback NTRIP
-caster, the encoder's frames on a python-can virtual bus, and PPS edges from the seeded PPS
-model. Everything is scheduled from one anchor: GPS time ``t_ref`` (the first IMU epoch played)
+IMU increments go out as the config's ``[imu] protocol`` says: Chapter 10 1553 packets on UDP
+(the bridge stand-in), or Xsens MTData2 / KVH 1750 frames on a pseudo-terminal behind the
+config's ``device`` link (each frame due when its last byte would have crossed a line at the
+configured baud). The receiver's NMEA goes on another pseudo-terminal, corrections come from the
+loopback NTRIP caster, the encoder's frames go on a python-can virtual bus, and PPS edges come from
+the seeded PPS model. Everything is scheduled from one anchor: GPS time ``t_ref`` (the first IMU epoch played)
 happens at host monotonic ``host0``, so the PPS edges, the fixes and the IMU packets agree as
 they would on a vehicle. The drive starts ``start_offset_s`` into the scenario, so that a short
 demo has a short static alignment and then drives.
@@ -16,11 +18,13 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from urllib.parse import urlsplit
+from urllib.parse import parse_qs, urlsplit
 
+from ..errors import ConfigError
 from ..protocols.ch10_1553 import load_ins_map
+from ..protocols.imu_frames import Mounting
 from ..protocols.nmea_build import fix_to_nmea
-from ..settings import Settings
+from ..settings import ImuProtocol, Settings
 from ..sim.drive import SimDrive, simulate
 from ..sim.scenario import load_scenario
 from ..sim.standin_pps import PpsSimConfig, SimulatedPps
@@ -31,6 +35,9 @@ from ..types import PpsEdge
 NMEA_LATENCY_S = 0.05
 # Playback begins this long after start(): every stand-in is running by then.
 LEAD_S = 0.5
+# An MTi counts SampleTimeFine (10 kHz) from power-on: the demo's has been on for about an hour,
+# so that nothing can mistake the counter for the time since the first sample.
+XSENS_SAMPLE_TIME_FINE0 = 36_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,20 +104,34 @@ class DemoRig:
 
         s = self.settings
         self.host0 = time.monotonic_ns() + round(LEAD_S * NS_PER_S) + NS_PER_S  # after start-up
+        self.imu_pty: PtyStandin | None = None
+        if s.imu.protocol is not ImuProtocol.CH10:
+            self.imu_pty = PtyStandin((), link=_serial_link(s, "imu"))
+            self.standins.append(self.imu_pty)
         if s.gnss is not None:
-            link = Path(urlsplit(s.gnss.source.url).path)
-            link.parent.mkdir(parents=True, exist_ok=True)
-            self.gnss_pty = PtyStandin((), link=link)
+            self.gnss_pty = PtyStandin((), link=_serial_link(s, "gnss"))
             self.standins.append(self.gnss_pty)
+        self.caster = None
         if s.corrections.enabled:
             port = urlsplit(s.corrections.caster).port
-            self.standins.append(LoopbackCaster(port=port, interval=1.0))
+            self.caster = LoopbackCaster(port=port, interval=1.0)
+            self.standins.append(self.caster)
         self.pps = PpsPlayer(self._pps_sim(), int(self.plan.duration_s) + 3)
 
+    def _imu_schedule(self) -> list[tuple[float, bytes]]:
+        """The serial IMU's frames, relative to ``t_ref`` at ``host0``."""
+        from ..sim.imu_encode import serial_schedule
+
+        imu = self.settings.imu
+        mounting = (Mounting.from_euler_deg(*imu.mounting_rpy_deg) if imu.mounting_rpy_deg
+                    else Mounting())
+        return serial_schedule(self.imu, imu.protocol.value, mounting=mounting,
+                               baud=_serial_baud(imu.source.url),
+                               sample_time_fine0=XSENS_SAMPLE_TIME_FINE0)
+
     def _nmea_schedule(self) -> list[tuple[float, bytes]]:
-        lead = (self.host0 - time.monotonic_ns()) / NS_PER_S
-        return [(lead + f.t - self.t_ref + NMEA_LATENCY_S, fix_to_nmea(f))
-                for f in self.gnss]
+        """The receiver's NMEA, relative to ``t_ref`` at ``host0``."""
+        return [(f.t - self.t_ref + NMEA_LATENCY_S, fix_to_nmea(f)) for f in self.gnss]
 
     def _pps_sim(self) -> SimulatedPps:
         first = math.ceil(self.t_ref)
@@ -127,24 +148,28 @@ class DemoRig:
         from ..sim.standin_can import EncoderStandin, encoder_frames
 
         s = self.settings
+        if self.caster is not None:
+            self.caster.start()
+        # the ptys play against host0 itself: a serial sample is stamped by its arrival
         if s.gnss is not None:
-            self.gnss_pty.schedule = self._nmea_schedule()  # relative to the pty's start, now
-        for st in self.standins:
-            st.start()
+            self.gnss_pty.schedule = self._nmea_schedule()
+            self.gnss_pty.start(at_ns=self.host0)
+        if self.imu_pty is not None:
+            self.imu_pty.schedule = self._imu_schedule()
+            self.imu_pty.start(at_ns=self.host0)
         delay = max(0.0, (self.host0 - time.monotonic_ns()) / NS_PER_S)
-        imu_url = urlsplit(s.imu.source.url)
-        bridge = BridgeStandin(self.imu, load_ins_map(str(s.imu.message_map)), imu_url.port,
-                               host=imu_url.hostname or "127.0.0.1")
-        later = [bridge]
+        if self.imu_pty is None:
+            imu_url = urlsplit(s.imu.source.url)
+            bridge = BridgeStandin(self.imu, load_ins_map(str(s.imu.message_map)), imu_url.port,
+                                   host=imu_url.hostname or "127.0.0.1")
+            self.standins.append(bridge)
+            threading.Timer(delay, bridge.start).start()
         if s.wheel is not None and s.wheel.enabled:
-            frames = encoder_frames(self.wheel)
-            later.append(EncoderStandin(frames, channel=s.wheel.channel,
-                                        interface=s.wheel.interface))
-        self.standins += later
-        wheel_lag = (self.wheel[0].t - self.t_ref) if self.wheel else 0.0
-        threading.Timer(delay, bridge.start).start()
-        if len(later) > 1:
-            threading.Timer(delay + max(0.0, wheel_lag), later[1].start).start()
+            encoder = EncoderStandin(encoder_frames(self.wheel), channel=s.wheel.channel,
+                                     interface=s.wheel.interface)
+            self.standins.append(encoder)
+            wheel_lag = (self.wheel[0].t - self.t_ref) if self.wheel else 0.0
+            threading.Timer(delay + max(0.0, wheel_lag), encoder.start).start()
 
     def stop(self) -> None:
         for st in reversed(self.standins):
@@ -167,3 +192,20 @@ class DemoRig:
                         "pitch": tr.pitch[idx].tolist(), "heading": tr.heading[idx].tolist(),
                         "motion_start_t": self.drive.motion_start_t})
         return out
+
+
+def _serial_link(settings: Settings, sensor: str) -> Path:
+    """Where the stand-in puts its pty's link: the ``device`` of the sensor's serial source."""
+    parts = urlsplit(getattr(settings, sensor).source.url)
+    if parts.scheme != "serial":
+        raise ConfigError(settings.file, f"{sensor}.transport", parts.scheme,
+                          "the demo's stand-in for this sensor is a pseudo-terminal: "
+                          "use transport = \"serial\"")
+    link = Path(parts.path)
+    link.parent.mkdir(parents=True, exist_ok=True)
+    return link
+
+
+def _serial_baud(url: str) -> int:
+    """The ``baud`` of a ``serial://`` source URL (bit/s)."""
+    return int(parse_qs(urlsplit(url).query)["baud"][-1])
