@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TextIO
 
 from ..settings import load_settings
+from ..sim.drive import SimDrive
 from ..types import Solution
 from .daemon import Daemon
 from .demo_rig import DemoPlan, DemoRig
@@ -23,6 +24,7 @@ class DemoResult:
     messages: list[dict] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     last_status: dict | None = None
+    rig: DemoRig | None = None  # the stand-ins' plan and drive: the played samples, the truth
 
 
 class _Console:
@@ -63,11 +65,14 @@ def run_demo_sync(config: str | Path, plan: DemoPlan, *, live: bool = True,
 
 
 async def run_demo(config: str | Path, plan: DemoPlan, *, live: bool = True,
-                   out: TextIO | None = None) -> DemoResult:
+                   out: TextIO | None = None, drive: SimDrive | None = None) -> DemoResult:
+    """Stand-ins and daemon for ``plan``; ``drive``: the plan's drive if simulated already
+    (:func:`~.demo_rig.simulate_plan`)."""
     settings = load_settings(config)
     console = _Console(out, live)
-    console.say(f"surveynav demo: simulating the '{plan.scenario}' drive (seed {plan.seed}) ...")
-    rig = DemoRig(settings, plan)
+    if drive is None:
+        console.say(f"surveynav demo: simulating the '{plan.scenario}' drive (seed {plan.seed}) ...")
+    rig = DemoRig(settings, plan, drive)
     rig.open()
     solutions: list[Solution] = []
     messages: list[dict] = []
@@ -99,7 +104,7 @@ async def run_demo(config: str | Path, plan: DemoPlan, *, live: bool = True,
     files = list(daemon.rawlog.files) if daemon.rawlog is not None else []
     summary = summarize_errors(solutions, rig)
     console.say(_summary_text(summary, files, daemon.last_status))
-    return DemoResult(code, files, solutions, messages, summary, daemon.last_status)
+    return DemoResult(code, files, solutions, messages, summary, daemon.last_status, rig)
 
 
 def summarize_errors(solutions: list[Solution], rig: DemoRig) -> dict:

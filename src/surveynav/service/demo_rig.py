@@ -48,6 +48,14 @@ class DemoPlan:
     start_offset_s: float = 160.0  # s into the scenario: 20 s of the static alignment are left
 
 
+def simulate_plan(plan: DemoPlan) -> SimDrive:
+    """The drive a :class:`DemoRig` plays for ``plan`` (tests simulate it once for several rigs)."""
+    # Live receivers give GPS seconds since 1980, not seconds of the week: play the drive in
+    # those, so that NMEA dates, published GPS weeks and gpsd times are the scenario's own.
+    return simulate(load_scenario(plan.scenario), plan.seed,
+                    duration_s=plan.start_offset_s + plan.duration_s + 5.0, since_gps_epoch=True)
+
+
 class PpsPlayer:
     """PPS edges of a :class:`SimulatedPps` in real time (``start(on_edge)``/``stop()``)."""
 
@@ -79,14 +87,9 @@ class PpsPlayer:
 class DemoRig:
     """Builds the drive and the stand-ins for a daemon configured by ``settings``."""
 
-    def __init__(self, settings: Settings, plan: DemoPlan) -> None:
+    def __init__(self, settings: Settings, plan: DemoPlan, drive: SimDrive | None = None) -> None:
         self.settings, self.plan = settings, plan
-        scenario = load_scenario(plan.scenario)
-        # Live receivers give GPS seconds since 1980, not seconds of the week: play the drive in
-        # those, so that NMEA dates, published GPS weeks and gpsd times are the scenario's own.
-        self.drive: SimDrive = simulate(scenario, plan.seed,
-                                        duration_s=plan.start_offset_s + plan.duration_s + 5.0,
-                                        since_gps_epoch=True)
+        self.drive: SimDrive = drive if drive is not None else simulate_plan(plan)
         t0 = self.drive.start_t + plan.start_offset_s
         t1 = t0 + plan.duration_s + 2.0
         self.imu = [s for s in self.drive.imu if t0 < s.t <= t1]
