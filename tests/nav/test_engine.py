@@ -283,3 +283,16 @@ def test_fast_solution_builder_equals_the_constructor():
     assert fast == slow and type(fast) is Solution
     with pytest.raises(dataclasses.FrozenInstanceError):
         fast.t = 2.0
+
+
+def test_a_disturbed_static_period_restarts_the_alignment_instead_of_raising():
+    """Samples missing from the static period make the mean specific force wrong (coarse_align
+    refuses it with a FilterError): the accumulation restarts, no sample raises, and the engine
+    aligns once the data are clean again."""
+    drive = _drive()
+    eng = Engine(dataclasses.replace(_config(drive), align_s=10.0))
+    t0 = drive.imu[0].t
+    # one sample in 30 missing over the first 11 s: the mean force is 3 % short at 10 s
+    disturbed = [s for k, s in enumerate(drive.imu) if s.t - t0 > 11.0 or k % 30 != 29]
+    sols = feed_in_time_order(eng, disturbed, drive.gnss, drive.wheel)  # no FilterError
+    assert sols and t0 + 19.9 < sols[0].t < t0 + 21.0  # restarted at 10 s, 10 s more

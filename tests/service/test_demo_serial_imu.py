@@ -116,7 +116,7 @@ def test_solutions_are_published_at_the_imu_rate(serial_run):
     assert "DGPS_INS" in {m["mode"] for m in solutions}
     imu = statuses[-1]["sensors"]["imu"]
     # accepted samples per second: 100 Hz on an idle host; a loaded one (make test beside other
-    # work) stalls the loop now and then, and today each stall drops samples (see the xfail below)
+    # work) stalls the loop now and then (the stall test below: nothing may be dropped then)
     assert 0.8 * NOMINAL_HZ <= imu["rate_hz"] <= 1.1 * NOMINAL_HZ, imu
     assert imu["bad_frames"] == 0 and imu["missed"] == 0 and imu["frames"] >= imu["samples"] > 400
     assert statuses[-1]["filter"]["engine_errors"] == 0
@@ -152,13 +152,6 @@ def test_time_tags_agree_with_the_sample_times(serial_run):
     assert statistics.median(errors) < 1e-3, kind
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a loop stall drops and mis-stamps serial IMU samples: the Xsens sample clock, fitted to "
-    "arrival times, restarts after 5 late arrivals in a row (timesync/stamper.py "
-    "sample_clock_config, max_consecutive_rejects) and is fitted to every record of a read, "
-    "not only the last one to arrive (service/sensors.py Stamping.stamp); KVH frames are "
-    "stamped by arrival, so a read's frames share one stamp (DUPLICATE) instead of using the "
-    "sequence counter as their clock"))
 def test_a_loop_stall_neither_drops_nor_mis_stamps_samples(serial_run):
     kind, result, _messages = serial_run
     stamped = stamp_errors(result)

@@ -102,10 +102,6 @@ def test_frames_read_one_by_one_are_stamped_with_their_sample_times(kind):
     assert max(abs(e) for e in errors) < 0.3e-3  # s: the pty's wake-up, nothing else
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "after a stall the frames of one read share its arrival time: the Xsens sample clock is fed "
-    "all of them (service/sensors.py Stamping.stamp) and restarts after 5 rejects in a row "
-    "(timesync/stamper.py sample_clock_config), KVH frames are stamped by arrival alone"))
 @pytest.mark.parametrize("kind", ["xsens", "kvh"])
 def test_a_150_ms_stall_neither_drops_nor_mis_stamps_samples(kind):
     errors, pipe = run(kind, stall=(5.0, 0.15))
@@ -114,10 +110,6 @@ def test_a_150_ms_stall_neither_drops_nor_mis_stamps_samples(kind):
     assert max(abs(e) for e in errors) < 1e-3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "SampleTimeFine is a 32-bit counter of 10 kHz ticks that wraps every 4.97 days of the MTi's "
-    "uptime; ImuRecord.time_ns is taken from it unwrapped, so after the wrap the sample clock "
-    "rejects every edge as going backwards and stamps every sample 4.97 days early (LATE)"))
 def test_xsens_sample_time_fine_wrap_changes_nothing():
     errors, pipe = run("xsens", sample_time_fine0=2**32 - 50_000)  # wraps 5 s in
     h = pipe.health["imu"]

@@ -134,7 +134,7 @@ class Engine(EngineUpdates):
         force = [x / span for x in a[3:]]
         try:
             roll, pitch, heading = align.coarse_align(rate, force, fix.lat)
-        except ValueError:  # not at rest (or at a pole): start the static period again
+        except (ValueError, FilterError):  # not at rest (or at a pole): start the static period again
             self._align_t0 = None
             return
         nav = nav_state_from_geodetic(s.t, fix.lat, fix.lon, fix.h, (0.0, 0.0, 0.0), roll, pitch, heading)

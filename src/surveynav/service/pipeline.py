@@ -104,7 +104,7 @@ class Pipeline:
         for rec in records:
             if isinstance(rec, GnssFix):
                 self._log_pps(None, self.timekeeper.on_fix(rec, host_ns))
-            t = self.stampings[name].stamp(rec, host_ns)
+            t = self.stampings[name].stamp(rec, host_ns, rec is records[-1])
             if t is None or not math.isfinite(t):
                 health.unstamped += 1
                 stamps.append((math.nan, RawFlag.UNSTAMPED))

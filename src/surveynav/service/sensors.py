@@ -22,7 +22,8 @@ from ..protocols.ch10_batch import DatagramBatch
 from ..protocols.imu_frames import ImuRecord, Mounting
 from ..protocols.nmea import NmeaParser
 from ..settings import ImuProtocol, ImuSettings, GnssSettings
-from ..timesync.stamper import ArrivalStamper, DeviceStamper, Stamp, sample_clock_config
+from ..timesync.stamper import (ArrivalStamper, DeviceStamper, Stamp, TickCounter,
+                                sample_clock_config)
 from ..timesync.clock import ClockModel, SyncState
 from ..errors import SyncError
 from ..types import GnssFix, ImuSample, WheelTicks
@@ -217,23 +218,33 @@ class Stamping:
                                     host, latency_ns)
         self.latched = DeviceStamper(ClockModel(name=f"{kind.value}-pps"))
         self.state = SyncState.UNLOCKED
+        # KVH frames carry only a 7-bit sequence counter: with the nominal period it is the
+        # device clock (a gap of 128 frames or more is ambiguous); Xsens SampleTimeFine (10 kHz)
+        # wraps after 4.97 days of uptime and is unwrapped here
+        self.sequence = TickCounter(7, round(1e9 / rate_hz))
+        self.fine = TickCounter(32, 100_000)
 
     def observe_time_mark(self, mark: Ch10Time) -> None:
         """The device latched a whole GPS second at ``mark.rtc_ns``."""
         gps_second = mark.gps_ns(self.leap_seconds) // 1_000_000_000
         self.latched.observe_pps(mark.rtc_ns, gps_second)
 
-    def stamp(self, record, arrival_ns: int) -> float | None:
+    def stamp(self, record, arrival_ns: int, last_in_read: bool = True) -> float | None:
         if isinstance(record, GnssFix):
             return record.t
         ticks = getattr(record, "time_ns", None)
+        if ticks is None and getattr(record, "source", None) == "kvh":
+            ticks = self.sequence.unwrap(record.counter)
+        elif ticks is not None and getattr(record, "source", None) == "xsens":
+            ticks = self.fine.unwrap(ticks // 100_000)
         try:
             if ticks is not None and self.latched.device.state is not SyncState.UNLOCKED:
                 st = self.latched.stamp(ticks)
                 self.state = st.state
                 return st.t
             if ticks is not None:
-                self.device.observe_arrival(ticks, arrival_ns)
+                if last_in_read:
+                    self.device.observe_arrival(ticks, arrival_ns)
                 if self.host.state is SyncState.UNLOCKED:
                     return None
                 st: Stamp = self.device.stamp(ticks)

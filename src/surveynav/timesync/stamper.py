@@ -131,6 +131,7 @@ def sample_clock_config(rate_hz: float, window_s: float = 10.0) -> ClockConfig:
         lock_max_rms_ns=2_000_000,  # arrival jitter of a loaded USB host can reach a few ms
         min_threshold_ns=200_000,  # never reject within 200 us: that is ordinary USB jitter
         max_residual_ns=20_000_000,  # a 20 ms late sample is a scheduling hiccup, not data
+        max_consecutive_rejects=max(5, round(rate_hz * 1.0)),
         holdover_after_ns=500_000_000,  # the sensor stopped for half a second
         max_holdover_uncertainty_ns=2_000_000,
     )
