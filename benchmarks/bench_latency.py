@@ -2,9 +2,15 @@
 
 A `surveynav run` process is fed in real time by a LiveFeeder (the paper drive at 200 Hz as
 Chapter 10 packets on UDP, DGPS NMEA at 1 Hz on a pty; with --no-gnss the IMU alone, started
-from a given initial state, navigating free-inertial); a subscriber in a third
-process takes every published solution and the latency is its receive time minus the sample's
-send time (both CLOCK_MONOTONIC, shared by all processes). Prints p50, p99 and max. Target: p99 <= 5 ms.
+from a given initial state, navigating free-inertial). Prints p50, p99 and max of:
+
+* ``sent_to_socket`` -- the issue's figure: from the sample's send (CLOCK_MONOTONIC in the
+  feeder) to the moment the daemon put its solution on the ZeroMQ socket (the wall-clock time
+  the daemon logged with the published body, less wall-minus-monotonic read on the same host).
+  Target: p99 <= 5 ms.
+* ``all`` -- end to end: a subscriber in a third process takes every published solution; its
+  receive time minus the send time (both CLOCK_MONOTONIC, shared by all processes). This adds
+  the subscriber's own wake-up, which on a 2-CPU host competes with the feeder and the daemon.
 
     .venv/bin/python benchmarks/bench_latency.py [--duration 30] [--rate 200] [--no-gnss]
 
@@ -145,8 +151,27 @@ def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True) -> 
         if pty:
             pty.close()
         internal = _internal(Path(tmp)) if log else []
+        published = _published(Path(tmp), sent) if log else []
     pairs = [(t, (ns - sent[round(t, 4)]) / 1e6) for t, ns in got if round(t, 4) in sent]
-    return pairs, internal
+    return pairs, internal, published
+
+
+def _published(folder: Path, sent: dict[float, int]) -> list[tuple[float, float]]:
+    """A sample's send (the feeder, CLOCK_MONOTONIC) to its solution's publication on the
+    ZeroMQ socket (the daemon logs the body it published with the wall-clock time of that
+    moment; wall minus monotonic is read here, on the same host), ms: the issue's 'arrival to
+    solution on the socket', plus the ~20 us of the loopback datagram."""
+    from surveynav.service.rawlog import read_messages
+
+    offset = min((time.time_ns() - time.monotonic_ns()) for _ in range(5))
+    (log,) = list(folder.glob("runs/*.mcap"))
+    out = []
+    for topic, _enc, data, log_time in read_messages(log):
+        if topic == "solution":
+            t = round(json.loads(data)["t_gps_s"], 4)
+            if t in sent:
+                out.append((t, (log_time - offset - sent[t]) / 1e6))
+    return out
 
 
 def _internal(folder: Path) -> list[tuple[float, float]]:
@@ -183,9 +208,11 @@ def main() -> int:
     ap.add_argument("--no-baseline", action="store_true", help="skip the host's own figure")
     args = ap.parse_args()
     base = [] if args.no_baseline else host_baseline(args.rate)
-    pairs, internal = measure(args.duration, args.rate, not args.no_gnss, not args.no_log)
+    pairs, internal, published = measure(args.duration, args.rate, not args.no_gnss, not args.no_log)
     # With GNSS: samples in the first 0.15 s after a fix epoch may wait for that fix.
-    res = {"all": [ms for _, ms in pairs],
+    res = {"sent_to_socket": [ms for _, ms in published],
+           "socket_between": [ms for t, ms in published if (t % 1.0) >= 0.15 or args.no_gnss],
+           "all": [ms for _, ms in pairs],
            "between_epochs": [ms for t, ms in pairs if (t % 1.0) >= 0.15 or args.no_gnss],
            "in_daemon": [ms for _, ms in internal],
            "in_daemon_between": [ms for t, ms in internal if (t % 1.0) >= 0.15 or args.no_gnss]}
