@@ -111,7 +111,9 @@ class RawLog:
         #: replay of any part can find the parts before it (:func:`run_parts`)
         self.run_id = os.urandom(8).hex()
         self._opener = opener
-        self._queue: queue.Queue = queue.Queue(maxsize=settings.queue_max)
+        # SimpleQueue: a put is ~0.1 us against ~4 us for queue.Queue's lock and condition (two
+        # puts per IMU sample at 200 Hz); the bound is checked on its size instead
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
         self.state = LogState.OFF
         self.error = ""
@@ -137,10 +139,10 @@ class RawLog:
     def _put(self, item: tuple) -> None:
         if self.state is not LogState.RECORDING:
             return
-        try:
-            self._queue.put_nowait(item)
-        except queue.Full:
+        if self._queue.qsize() >= self.settings.queue_max:
             self.dropped += 1
+            return
+        self._queue.put(item)
 
     def write_raw(self, channel: str, host_ns: int, stamps: list[tuple[float, RawFlag]],
                   raw: bytes, flags: ChunkFlag = ChunkFlag.NONE) -> None:
@@ -160,10 +162,7 @@ class RawLog:
         """Finish the file (summary and index) within ``timeout`` seconds."""
         if self._thread is None:
             return
-        try:
-            self._queue.put(("stop",), timeout=timeout / 3)
-        except queue.Full:
-            pass
+        self._queue.put(("stop",))  # never full: the bound applies to data only
         self._thread.join(timeout)
         self._thread = None
         if self.state is LogState.RECORDING:
