@@ -100,6 +100,11 @@ def main() -> int:
         print(f"{rate:5.0f} Hz IMU: CPU {100 * res['cpu_share']:5.1f} % of one core over "
               f"{res['duration_s']:.0f} s; RSS {rss[0]:.1f} -> {rss[-1]:.1f} MB "
               f"(growth {rss[-1] - rss[0]:+.2f} MB, max {max(rss):.1f} MB)")
+        if res["duration_s"] >= 600:  # the trajectory: a rise that levels off is not a leak
+            marks = [(t, m) for t, m in res["rss_mb"] if t == 0 or int(t // 300) != int((t - 5) // 300)]
+            print("       RSS over the run: " + ", ".join(f"{t / 60:.0f} min {m:.1f} MB" for t, m in marks))
+            half = [m for t, m in res["rss_mb"] if t >= res["duration_s"] / 2]
+            print(f"       growth over the second half: {half[-1] - half[0]:+.2f} MB")
     return 0
 
 
