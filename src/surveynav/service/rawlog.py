@@ -17,18 +17,19 @@ Layout (also in ``docs/protocol.md``):
 Durability: chunks are closed at ``chunk_bytes`` or every ``flush_s`` seconds, whichever comes
 first, so a SIGKILL or power cut loses about one second. A file cut short has no summary; read it
 with ``mcap.reader.NonSeekingReader`` (``read_messages`` here does so and stops cleanly at the cut).
-Writing happens in one thread fed by a bounded queue: the asyncio loop never waits on the disk.
+Writing happens in one thread that empties a bounded queue every 50 ms: the asyncio loop never
+waits on the disk, and is not interrupted by the writer for each message.
 A full disk (ENOSPC) stops logging with state ``DISK_FULL`` while navigation goes on.
 """
 
 from __future__ import annotations
 
+import collections
 import enum
 import errno
 import json
 import math
 import os
-import queue
 import struct
 import threading
 import time
@@ -39,6 +40,8 @@ from typing import BinaryIO, Callable, Iterator
 from mcap.exceptions import McapError
 from mcap.writer import CompressionType, IndexType, Writer
 
+#: s between the writer's visits to the queue: adds at most this to what a crash can lose
+WRITER_POLL_S = 0.05
 RAW_HEADER = struct.Struct("<qHB")  # host monotonic ns, number of stamps, chunk flags
 RAW_STAMP = struct.Struct("<dB")  # GPS s, RawFlag
 RAW_ENCODING = "surveynav.raw"
@@ -111,9 +114,11 @@ class RawLog:
         #: replay of any part can find the parts before it (:func:`run_parts`)
         self.run_id = os.urandom(8).hex()
         self._opener = opener
-        # SimpleQueue: a put is ~0.1 us against ~4 us for queue.Queue's lock and condition (two
-        # puts per IMU sample at 200 Hz); the bound is checked on its size instead
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        # a deque the writer empties every WRITER_POLL_S, not a queue that wakes it per message:
+        # 400 wake-ups (and GIL hand-overs) a second at 200 Hz were ~1-2 % of a core and a source
+        # of latency; append and popleft are atomic, so no lock is needed
+        self._items: collections.deque = collections.deque()
+        self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self.state = LogState.OFF
         self.error = ""
@@ -139,10 +144,10 @@ class RawLog:
     def _put(self, item: tuple) -> None:
         if self.state is not LogState.RECORDING:
             return
-        if self._queue.qsize() >= self.settings.queue_max:
+        if len(self._items) >= self.settings.queue_max:
             self.dropped += 1
             return
-        self._queue.put(item)
+        self._items.append(item)
 
     def write_raw(self, channel: str, host_ns: int, stamps: list[tuple[float, RawFlag]],
                   raw: bytes, flags: ChunkFlag = ChunkFlag.NONE) -> None:
@@ -162,7 +167,7 @@ class RawLog:
         """Finish the file (summary and index) within ``timeout`` seconds."""
         if self._thread is None:
             return
-        self._queue.put(("stop",))  # never full: the bound applies to data only
+        self._stopping.set()  # the writer takes what is queued, then finishes the file
         self._thread.join(timeout)
         self._thread = None
         if self.state is LogState.RECORDING:
@@ -183,18 +188,16 @@ class RawLog:
         out = _McapFile(self._next_path(), self.settings, self._file_metadata(), self._opener)
         self.path = out.path
         last_flush = time.monotonic()
+        items = self._items
+        poll = min(WRITER_POLL_S, self.settings.flush_s)
         while True:
-            timeout = max(0.0, last_flush + self.settings.flush_s - time.monotonic())
-            try:
-                item = self._queue.get(timeout=timeout)
-            except queue.Empty:
-                item = None
-            if item is not None and item[0] == "stop":
+            stopping = self._stopping.wait(poll)
+            while items:
+                out.add(items.popleft())
+                self.messages += 1
+            if stopping:
                 self.bytes_written = out.finish()
                 return
-            if item is not None:
-                out.add(item)
-                self.messages += 1
             if time.monotonic() - last_flush >= self.settings.flush_s:
                 out.flush()
                 self.bytes_written = out.size()
