@@ -31,18 +31,24 @@ def _free_port(kind=socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def demo_config(tmp: Path, align_s: float = 3.0) -> Path:
-    """config/demo.toml with free ports, a private CAN bus and pty, and the log under ``tmp``."""
-    text = (ROOT / "config" / "demo.toml").read_text()
+def private_demo_text(text: str, tmp: Path) -> str:
+    """A demo config's text with free ports, a private CAN bus and ptys, the log under ``tmp``
+    and absolute driver paths, so that tests can run beside each other and a demo."""
     zmq_port = _free_port()
-    text = (text.replace("port = 15600", f"port = {_free_port(socket.SOCK_DGRAM)}")
+    return (text.replace("port = 15600", f"port = {_free_port(socket.SOCK_DGRAM)}")
             .replace("127.0.0.1:12101", f"127.0.0.1:{_free_port()}")
             .replace("tcp://127.0.0.1:5557", f"tcp://127.0.0.1:{zmq_port}")
             .replace('"surveynav-demo"', f'"surveynav-test-{zmq_port}"')
             .replace('"../runs/demo/ttyGNSS"', f'"{tmp}/ttyGNSS"')
+            .replace('"../runs/demo/ttyIMU"', f'"{tmp}/ttyIMU"')
             .replace('directory = "../runs"', f'directory = "{tmp}/runs"')
-            .replace('"../drivers/', f'"{ROOT}/drivers/')
-            .replace("align_s = 15.0", f"align_s = {align_s}")
+            .replace('"../drivers/', f'"{ROOT}/drivers/'))
+
+
+def demo_config(tmp: Path, align_s: float = 3.0) -> Path:
+    """config/demo.toml made private (:func:`private_demo_text`), the live outputs on."""
+    text = private_demo_text((ROOT / "config" / "demo.toml").read_text(), tmp)
+    text = (text.replace("align_s = 15.0", f"align_s = {align_s}")
             .replace("[outputs.gpsd]\nenabled = false", "[outputs.gpsd]\nenabled = true\nport = 0")
             .replace("[outputs.nmea]\nenabled = false", "[outputs.nmea]\nenabled = true\nport = 0"))
     path = tmp / "demo.toml"

@@ -22,7 +22,7 @@ from surveynav.service.demo_rig import DemoPlan, simulate_plan
 from surveynav.service.feeder import initial_section
 from surveynav.service.rawlog import RawFlag, decode_raw, read_messages
 from surveynav.service.sensors import ImuChannel
-from test_demo_e2e import Capture, _free_port  # tests/service is on the path (rootdir-less dir)
+from test_demo_e2e import Capture, private_demo_text  # tests/service is on the path
 
 ROOT = Path(__file__).resolve().parents[2]
 KINDS = ("xsens", "kvh")
@@ -43,19 +43,11 @@ def serial_demo_config(kind: str, tmp: Path, drive) -> Path:
     """config/demo-KIND.toml with free ports, private ptys and CAN bus, the log under ``tmp``,
     and the simulator's truth while parked as the configured initial state."""
     text = (ROOT / "config" / f"demo-{kind}.toml").read_text()
-    zmq_port = _free_port()
     t0 = drive.start_t + PLAN.start_offset_s
     parked = dataclasses.replace(drive, imu=[s for s in drive.imu if s.t > t0])
     initial = '[initial]\nmode = "align"\n'
     assert initial in text
-    text = (text.replace("127.0.0.1:12101", f"127.0.0.1:{_free_port()}")
-            .replace("tcp://127.0.0.1:5557", f"tcp://127.0.0.1:{zmq_port}")
-            .replace('"surveynav-demo"', f'"surveynav-test-{zmq_port}"')
-            .replace('"../runs/demo/ttyGNSS"', f'"{tmp}/ttyGNSS"')
-            .replace('"../runs/demo/ttyIMU"', f'"{tmp}/ttyIMU"')
-            .replace('directory = "../runs"', f'directory = "{tmp}/runs"')
-            .replace('"../drivers/', f'"{ROOT}/drivers/')
-            .replace(initial, initial_section(parked)))
+    text = private_demo_text(text, tmp).replace(initial, initial_section(parked))
     path = tmp / f"demo-{kind}.toml"
     path.write_text(text)
     return path

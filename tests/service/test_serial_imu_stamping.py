@@ -17,6 +17,7 @@ from surveynav.service.pipeline import Pipeline
 from surveynav.service.sensors import ImuChannel, Kind, Stamping
 from surveynav.service.timing import TimeKeeper
 from surveynav.settings import load_settings
+from surveynav.service.feeder import NullEngine
 from surveynav.sim.imu_encode import serial_schedule
 from surveynav.commands.demo import IMU_CONFIGS
 from surveynav.types import ImuSample, PpsEdge
@@ -25,27 +26,6 @@ RATE_HZ = 100.0
 T0 = 1_400_000_000.0  # GPS s of the first sample (since 1980, as the demo plays)
 HOST_OFFSET_NS = 5_000_000_000_000  # host monotonic ns = GPS ns - this
 PTY_WAKEUP_NS = 200_000  # ns, the pty's and the loop's share of the arrival delay
-
-
-class _Engine:
-    """Takes the IMU samples and returns no solution: only the data path is under test."""
-
-    mode = None
-
-    def add_imu(self, s):
-        return None
-
-    def add_gnss(self, f):
-        pass
-
-    def add_wheel(self, w):
-        pass
-
-    def add_odometer(self, o):
-        pass
-
-    def initialize(self, *args):
-        pass
 
 
 class _Stamps:
@@ -76,7 +56,7 @@ def run(kind: str, seconds: float = 10.0, stall: tuple[float, float] | None = No
         assert tk.host.add_pps(PpsEdge(sec * 10**9 - HOST_OFFSET_NS, sec, "test"))
     log = _Stamps()
     pipe = Pipeline({"imu": ImuChannel(imu)},
-                    {"imu": Stamping(Kind.IMU, tk.host, RATE_HZ, imu.latency_s)}, tk, _Engine(),
+                    {"imu": Stamping(Kind.IMU, tk.host, RATE_HZ, imu.latency_s)}, tk, NullEngine(),
                     1.0, lambda sol: None, log, nominal_hz={"imu": RATE_HZ})
     reads: list[tuple[int, bytes]] = []
     for t_rel, frame in frames:

@@ -154,8 +154,9 @@ def bench_config(folder, *, rate_hz: float, gnss: bool, align_s: float, message_
 
 
 # -- a raw log written faster than real time, through the daemon's own data path -----------------
-class _NullEngine:
-    """Takes samples, returns nothing: recording needs the data path, not the filter."""
+class NullEngine:
+    """Takes samples, returns nothing: recording (and a test of the data path) needs the data
+    path, not the filter."""
 
     mode = None
 
@@ -204,7 +205,7 @@ def record_log_offline(drive: SimDrive, settings, folder) -> "Path":
     tk = TimeKeeper(use_pps=False, gnss_latency_ns=round(NMEA_LATENCY_S * 1e9))
     channels = build_channels(settings)
     stamps = {n: Stamping(c.kind, tk.host, 100.0, 0.0) for n, c in channels.items()}
-    pipe = Pipeline(channels, stamps, tk, _NullEngine(), settings.daemon.reorder_window_s,
+    pipe = Pipeline(channels, stamps, tk, NullEngine(), settings.daemon.reorder_window_s,
                     lambda sol: None, log,
                     nominal_hz={"imu": settings.imu.rate_hz, "gnss": 1.0, "wheel": 50.0})
     for host_ns, name, raw in events:
