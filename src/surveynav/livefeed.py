@@ -30,7 +30,7 @@ import enum
 import math
 import pickle
 from dataclasses import dataclass
-from typing import Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 from .types import Solution
 

@@ -82,27 +82,24 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     if not use_odometer:
         overrides["use_vms"] = False
     engine = Engine(dataset.engine_config(**overrides), strategy)
-    start = 0
-    init = dataset.config.initial
-    arrivals = getattr(dataset, "arrivals", None)
-    if arrivals is not None:  # a daemon's log: fed as the daemon fed it (surveynav.livefeed)
-        began = time.perf_counter()
-        with _collector_sees_only_new_objects():
-            solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
-        return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
-                         duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
-                         strategy=strategy, history=engine.history)
-    if init is not None:
-        engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll, init.pitch,
-                          init.heading)
-        while start < len(imu) and imu[start].t <= init.t:
-            start += 1
-    gnss = [f for f in dataset.gnss if not _in_windows(f.t - t0, gnss_outages)]
-    wheel = (dataset.wheel or []) if use_odometer else []
-    odo = (dataset.odometer or []) if use_odometer else []
+    arrivals = getattr(dataset, "arrivals", None)  # a daemon's log: fed as the daemon fed it
+    if arrivals is None:
+        start = 0
+        init = dataset.config.initial
+        if init is not None:
+            engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll,
+                              init.pitch, init.heading)
+            while start < len(imu) and imu[start].t <= init.t:
+                start += 1
+        gnss = [f for f in dataset.gnss if not _in_windows(f.t - t0, gnss_outages)]
+        wheel = (dataset.wheel or []) if use_odometer else []
+        odo = (dataset.odometer or []) if use_odometer else []
     began = time.perf_counter()
     with _collector_sees_only_new_objects():
-        solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
+        if arrivals is not None:
+            solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
+        else:
+            solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
     return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
                      duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
                      strategy=strategy, history=engine.history)
