@@ -156,6 +156,40 @@ def evaluate(solutions: list[Solution] | SolutionArrays, truth: Truth, *,
     return out
 
 
+def run_figures(result, solutions: list[Solution], truth: Truth | None, *,
+                windows: tuple[tuple[float, float], ...], motion_start_t: float | None,
+                t0: float, wall_s: float) -> dict:
+    """The figures of a run under the JSON keys of `surveynav process` (README), one builder for
+    `process` and `smooth` (whose smoothed solutions keep the forward run's modes and counts).
+
+    ``result`` is the forward :class:`surveynav.runner.RunResult` (None for a solution CSV: no
+    sample counts, innovations or engine time); accuracy keys are None without ``truth``.
+    """
+    duration = result.duration_s if result is not None else (
+        solutions[-1].t - solutions[0].t if solutions else 0.0)
+    out = {"imu_samples": result.imu_samples if result is not None else 0,
+           "solutions": len(solutions), "duration_s": duration, "wall_s": wall_s,
+           "engine_s": result.engine_s if result is not None else None,
+           "realtime_factor": duration / wall_s if wall_s > 0 else None,
+           "horizontal_rms_m": None, "vertical_rms_m": None, "cep50_m": None,
+           "outages": [{"start_s": a, "end_s": b, "max_horizontal_error_m": None,
+                        "error_growth_m": None, "chord_departure_m": None, "drift_m": None}
+                       for a, b in windows],
+           "outage_max_horizontal_rms_m": None, "outage_max_error_growth_m": None,
+           "outage_max_chord_departure_m": None, "outage_max_drift_m": None}
+    if truth is not None and solutions:
+        out.update(evaluate(solutions, truth, outages=windows, motion_start_t=motion_start_t,
+                            t0=t0))
+    modes = [sol.mode.value for sol in solutions]
+    out["mode_fraction"] = ({m: modes.count(m) / len(modes) for m in sorted(set(modes))}
+                            if modes else {})
+    st = result.stats if result is not None else None
+    out["innovations"] = ({"gnss_accepted": st.gnss_accepted, "gnss_rejected": st.gnss_rejected,
+                           "vms_accepted": st.vms_accepted, "vms_rejected": st.vms_rejected}
+                          if st is not None else None)
+    return out
+
+
 def _rms_of(values: list) -> float | None:
     kept = np.array([v for v in values if v is not None], dtype=float)
     return _rms(kept ** 2) if kept.size else None

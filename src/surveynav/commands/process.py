@@ -67,7 +67,7 @@ def _load(path: Path, truth: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate import evaluate
+    from ..evaluate import run_figures
     from ..solution_io import write_solutions_csv
     from ..types import Strategy
     from ..runner import run_engine
@@ -82,23 +82,9 @@ def run(args: argparse.Namespace) -> int:
     write_solutions_csv(out, result.solutions)
     wall = time.perf_counter() - began
     report = {"dataset": str(path), "strategy": strategy.value, "odometer": not args.no_odometer,
-              "solution_csv": str(out), "imu_samples": result.imu_samples, "solutions": len(result.solutions),
-              "duration_s": result.duration_s, "wall_s": wall, "engine_s": result.engine_s,
-              "realtime_factor": result.duration_s / wall if wall > 0 else None}
-    keys = ("horizontal_rms_m", "vertical_rms_m", "cep50_m", "outages", "outage_max_horizontal_rms_m",
-            "outage_max_error_growth_m", "outage_max_chord_departure_m", "outage_max_drift_m")
-    report.update({k: None for k in keys})
-    report["outages"] = [{"start_s": a, "end_s": b, "max_horizontal_error_m": None,
-                          "error_growth_m": None, "chord_departure_m": None, "drift_m": None}
-                         for a, b in outages]
-    if ds.truth is not None:
-        report.update(evaluate(result.solutions, ds.truth, outages=outages,
-                               motion_start_t=ds.config.motion_start_t, t0=result.t0))
-    modes = [sol.mode.value for sol in result.solutions]
-    report["mode_fraction"] = {m: modes.count(m) / len(modes) for m in sorted(set(modes))} if modes else {}
-    st = result.stats
-    report["innovations"] = {"gnss_accepted": st.gnss_accepted, "gnss_rejected": st.gnss_rejected,
-                             "vms_accepted": st.vms_accepted, "vms_rejected": st.vms_rejected}
+              "solution_csv": str(out)}
+    report.update(run_figures(result, result.solutions, ds.truth, windows=outages,
+                              motion_start_t=ds.config.motion_start_t, t0=result.t0, wall_s=wall))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

@@ -68,8 +68,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / (
         f"solution_{method.value}.csv")
     write_solutions_csv(out, smoothed)
-    report = {"input": str(path), "method": method.value, "strategy": args.strategy,
-              "solution_csv": str(out)}
+    # the keys of `process` (dataset, strategy, odometer, solution_csv, then the figures), plus
+    # input, method and forward
+    report = {"dataset": str(path), "strategy": args.strategy, "odometer": not args.no_odometer,
+              "solution_csv": str(out), "input": str(path), "method": method.value}
     figures = pp.figures(run_, smoothed)
     report.update(figures)
     # the forward filter's figures under the same keys (outage_max_error_growth_m included)

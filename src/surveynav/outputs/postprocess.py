@@ -111,29 +111,15 @@ def smooth(run: Processed, method: smoother.SmootherMethod) -> list[Solution]:
 
 
 def figures(run: Processed, solutions: list[Solution]) -> dict:
-    """The JSON figures of ``process`` (accuracy keys None without truth)."""
-    from ..evaluate import evaluate
+    """The JSON figures of ``process`` (:func:`surveynav.evaluate.run_figures`) for ``solutions``
+    of this run; accuracy keys None without truth."""
+    from ..evaluate import run_figures
 
-    wall = time.perf_counter() - run.began
-    result = run.result
-    duration = result.duration_s if result is not None else (
-        solutions[-1].t - solutions[0].t if solutions else 0.0)
-    out = {"imu_samples": result.imu_samples if result is not None else 0,
-           "solutions": len(solutions), "duration_s": duration, "wall_s": wall,
-           "realtime_factor": duration / wall if wall > 0 else None,
-           "horizontal_rms_m": None, "vertical_rms_m": None, "cep50_m": None,
-           "outages": [{"start_s": a, "end_s": b, "max_horizontal_error_m": None,
-                        "error_growth_m": None, "chord_departure_m": None, "drift_m": None}
-                       for a, b in run.windows],
-           "outage_max_horizontal_rms_m": None, "outage_max_error_growth_m": None,
-           "outage_max_chord_departure_m": None, "outage_max_drift_m": None}
     ds = run.dataset
-    if ds is not None and ds.truth is not None and solutions:
-        # the outage drift figures (outage_max_error_growth_m, _chord_departure_m, _drift_m) come
-        # from evaluate too, so that `process` and `smooth` report them alike
-        out.update(evaluate(solutions, ds.truth, outages=run.windows,
-                            motion_start_t=ds.config.motion_start_t, t0=run.t0))
-    return out
+    return run_figures(run.result, solutions, ds.truth if ds is not None else None,
+                       windows=run.windows,
+                       motion_start_t=ds.config.motion_start_t if ds is not None else None,
+                       t0=run.t0, wall_s=time.perf_counter() - run.began)
 
 
 @dataclass(frozen=True)
