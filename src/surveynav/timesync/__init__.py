@@ -17,13 +17,13 @@ The pieces, in the order the daemon uses them::
     t = stamp.t                                  # GPS s (float) for ImuSample / GnssFix
 """
 
-from .clock import ClockConfig, ClockModel, ClockStats, ClockStatus, SyncState
+from .clock import ClockConfig, ClockModel, ClockStats, ClockStatus, FitMethod, SyncState
 from .gpstime import NS_PER_S, gps_ns_to_s, gps_s_to_ns
 from .labeler import LabelerConfig, LabelerStats, PpsLabeler, TimeMessage
 from .stamper import ArrivalStamper, DeviceStamper, Stamp, TickCounter, sample_clock_config
 
 __all__ = [
-    "ClockConfig", "ClockModel", "ClockStats", "ClockStatus", "SyncState",
+    "ClockConfig", "ClockModel", "ClockStats", "ClockStatus", "FitMethod", "SyncState",
     "NS_PER_S", "gps_ns_to_s", "gps_s_to_ns",
     "LabelerConfig", "LabelerStats", "PpsLabeler", "TimeMessage",
     "ArrivalStamper", "DeviceStamper", "Stamp", "TickCounter", "sample_clock_config",

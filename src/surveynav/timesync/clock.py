@@ -22,6 +22,15 @@ label or a clock step, never jitter), or, once locked, ``outlier_k`` times the p
 (floored at ``min_threshold_ns``). While locking, where no sigma exists yet, the bound is the
 jitter floor plus the largest rate error a crystal can have (``max_rate_error_ppb``).
 
+That is for edges whose errors fall on both sides of the truth (PPS edges, latched time marks):
+:attr:`FitMethod.LEAST_SQUARES`. Host arrival times of a device's samples are only ever late, by
+anything from microseconds to a loop stall: :attr:`FitMethod.LOWER_ENVELOPE` fits the line under
+them (:class:`~surveynav.timesync.fit.LowerEnvelopeFit`), which a late edge cannot move and an
+early one corrects at once, so only ``max_residual_ns`` (a step) makes an outlier there. A
+least-squares fit of arrivals cannot be gated safely while it locks: two arrivals 10 ms apart
+whose delays differ by 150 us give a slope of 1.5 %, and the gate built around that line then
+rejects every on-time arrival until ``max_consecutive_rejects`` restart it.
+
 Pure: the model never reads a clock. The caller passes "now" (in the time base's ticks) to
 :meth:`ClockModel.advance`, e.g. from the daemon's 1 Hz status tick.
 """
@@ -35,7 +44,7 @@ from dataclasses import dataclass, field
 
 from ..errors import SyncError
 from ..types import PpsEdge
-from .fit import LineFit
+from .fit import LineFit, LowerEnvelopeFit
 from .gpstime import NS_PER_S
 
 
@@ -46,6 +55,13 @@ class SyncState(enum.Enum):
     LOCKING = "LOCKING"  # a fit from too few edges, or too noisy: usable, uncertainty large
     LOCKED = "LOCKED"  # enough consistent, recent edges
     HOLDOVER = "HOLDOVER"  # was locked, edges stopped: extrapolating, uncertainty growing
+
+
+class FitMethod(enum.Enum):
+    """How a clock model fits its line to the edges (module docstring)."""
+
+    LEAST_SQUARES = "least_squares"  # errors either side: PPS edges, latched time marks
+    LOWER_ENVELOPE = "lower_envelope"  # delays only: arrival times (a sample is never early)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +83,7 @@ class ClockConfig:
     frequency_wander_ppb_per_s: float = 1.0
     max_holdover_uncertainty_ns: int = 1_000_000  # ns; beyond this HOLDOVER -> UNLOCKED
     fit_drift: bool = True  # False fits an offset only (a deliberately wrong model, for tests)
+    fit: FitMethod = FitMethod.LEAST_SQUARES
 
     def __post_init__(self) -> None:
         if self.window < 2 or self.lock_points < 2 or self.lock_points > self.window:
@@ -121,7 +138,9 @@ class ClockModel:
         self.config = config or ClockConfig()
         self.name = name
         self.stats = ClockStats()
-        self._fit = LineFit(fit_slope=self.config.fit_drift)
+        cfg = self.config
+        self._fit = (LowerEnvelopeFit(cfg.fit_drift, cfg.max_rate_error_ppb)
+                     if cfg.fit is FitMethod.LOWER_ENVELOPE else LineFit(cfg.fit_drift))
         self._state = SyncState.UNLOCKED
         self._consecutive_rejects = 0
 
@@ -237,6 +256,8 @@ class ClockModel:
     # -- internals ---------------------------------------------------------------------------
     def _outlier_bound_ns(self, ticks_ns: int) -> float:
         fit, cfg = self._fit, self.config
+        if cfg.fit is FitMethod.LOWER_ENVELOPE:
+            return cfg.max_residual_ns  # late edges cannot move the envelope; early ones correct it
         if len(fit) < cfg.lock_points or fit.dof() < 1:
             # No sigma yet: anything a real oscillator could drift to since the last edge.
             since_s = (ticks_ns - fit.last_x) / NS_PER_S

@@ -124,9 +124,12 @@ def score_imu_stamps(imu: ImuTiming, events: Sequence[PpsEdge | TimeMessage], mo
     events : sequence of PpsEdge or TimeMessage
         The host's PPS edges and receiver time messages (host time order).
     rate_hz, latency_ns : float, int
-        Sample rate (for the device-clock window) and the configured arrival latency, ns.
+        Sample rate (for the device-clock window) and the mean arrival latency, ns.
     jitter_ns : int
-        ARRIVAL mode: the configured 1-sigma arrival jitter, ns (only widens the uncertainty).
+        1-sigma of the arrival delay's exponential tail (:func:`~surveynav.sim.standin_pps.
+        simulate_imu_clock`), ns. ARRIVAL mode: widens the stated uncertainty. DEVICE_VS_HOST:
+        its fit is the envelope under the arrivals, so its configured latency is the least
+        delay, ``latency_ns - jitter_ns`` (the tail's mean is its sigma).
     pps_host_ns : callable, optional
         Host ns at which a PPS latch (by GPS second) reaches the host; needed for DEVICE_VS_PPS.
     """
@@ -164,7 +167,8 @@ def _stamper(mode: StampMode, host: ClockModel, rate_hz: float, latency_ns: int,
     if mode is StampMode.ARRIVAL:
         return ArrivalStamper(host, latency_ns, jitter_ns)
     if mode is StampMode.DEVICE_VS_HOST:
-        return DeviceStamper(ClockModel(sample_clock_config(rate_hz), "imu"), host, latency_ns)
+        return DeviceStamper(ClockModel(sample_clock_config(rate_hz), "imu"), host,
+                             latency_ns - jitter_ns)
     return DeviceStamper(ClockModel(name="imu"))
 
 

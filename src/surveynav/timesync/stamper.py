@@ -11,8 +11,9 @@
   - against GPS directly, when the device latches the PPS into its own ticks (the 1553 bridge's
     PPS-synchronized time tag, an Xsens SyncIn): ``observe_pps``;
   - or against host time, from (device ticks, arrival - latency) of every sample, chained
-    through the host model: ``observe_arrival``. The fit averages the arrival jitter of
-    hundreds of samples away.
+    through the host model: ``observe_arrival``. A sample can reach the host late but never
+    early, so the fit is the lower envelope of hundreds of arrivals
+    (:func:`sample_clock_config`), and ``latency`` is the least delay: the frame's wire time.
 
 Counters that wrap are unwrapped and scaled to ns by :class:`TickCounter`.
 """
@@ -22,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .clock import ClockConfig, ClockModel, SyncState
+from .clock import ClockConfig, ClockModel, FitMethod, SyncState
 from .gpstime import NS_PER_S, div_round, gps_ns_to_s
 
 # Worst first: a chained stamp is as trustworthy as its least trustworthy link.
@@ -85,7 +86,8 @@ class DeviceStamper:
         None: ``device`` is fitted against GPS from PPS latched in device ticks. Otherwise the
         device clock is fitted against host arrival times and chained through ``host``.
     latency_ns : int
-        With ``host``: delay from a sample's device time stamp to its arrival at the host, ns.
+        With ``host``: the least delay from a sample's device time stamp to its arrival at the
+        host (the frame's wire time), ns; the fit runs under the arrivals, not through them.
     """
 
     def __init__(self, device: ClockModel, host: ClockModel | None = None, latency_ns: int = 0) -> None:
@@ -115,11 +117,16 @@ class DeviceStamper:
 def sample_clock_config(rate_hz: float, window_s: float = 10.0) -> ClockConfig:
     """A :class:`ClockConfig` for fitting a device's sample clock against host arrival times.
 
+    The fit is the lower envelope of the arrivals (:attr:`FitMethod.LOWER_ENVELOPE`): an arrival
+    is the sample instant plus the wire time plus a wake-up delay that is never negative and
+    now and then long (a loaded host, a stalled loop), so the line runs under the arrivals, and
+    the ones that waited cannot pull it late.
+
     Parameters
     ----------
     rate_hz : float
         Sample rate, Hz. The window holds ``window_s`` seconds of samples: at 200 Hz and 10 s,
-        2000 arrivals average 100 us of arrival jitter to a few us.
+        the envelope rests on the least delayed of 2000 arrivals.
     window_s : float
         Window length, s.
     """
@@ -129,11 +136,12 @@ def sample_clock_config(rate_hz: float, window_s: float = 10.0) -> ClockConfig:
         max_span_ns=round(2 * window_s * NS_PER_S),
         lock_points=max(8, round(rate_hz)),  # one second of samples
         lock_max_rms_ns=2_000_000,  # arrival jitter of a loaded USB host can reach a few ms
-        min_threshold_ns=200_000,  # never reject within 200 us: that is ordinary USB jitter
-        max_residual_ns=20_000_000,  # a 20 ms late sample is a scheduling hiccup, not data
+        min_threshold_ns=200_000,  # uncertainty floor while locking: ordinary USB jitter
+        max_residual_ns=20_000_000,  # farther from the envelope is a clock step or a stall
         max_consecutive_rejects=max(5, round(rate_hz * 1.0)),
         holdover_after_ns=500_000_000,  # the sensor stopped for half a second
         max_holdover_uncertainty_ns=2_000_000,
+        fit=FitMethod.LOWER_ENVELOPE,
     )
 
 
