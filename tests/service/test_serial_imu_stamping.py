@@ -42,9 +42,11 @@ class _Stamps:
 
 
 def run(kind: str, seconds: float = 10.0, stall: tuple[float, float] | None = None,
-        sample_time_fine0: int = demo_rig.XSENS_SAMPLE_TIME_FINE0):
+        sample_time_fine0: int = demo_rig.XSENS_SAMPLE_TIME_FINE0,
+        lost: tuple[float, float] | None = None):
     """Feed ``seconds`` of frames; ``stall=(start_s, length_s)``: no read happens meanwhile,
-    the frames due then arrive together when it ends. Returns (stamp errors s, pipeline)."""
+    the frames due then arrive together when it ends; ``lost=(start_s, length_s)``: the frames
+    due then never arrive (a line dropout). Returns (stamp errors s, pipeline)."""
     imu = load_settings(IMU_CONFIGS[kind]).imu
     samples = [ImuSample(T0 + i / RATE_HZ, (1e-6, -2e-6, 5e-7), (0.001, -0.002, -0.0981), i)
                for i in range(round(seconds * RATE_HZ))]
@@ -59,6 +61,9 @@ def run(kind: str, seconds: float = 10.0, stall: tuple[float, float] | None = No
                     {"imu": Stamping(Kind.IMU, tk.host, RATE_HZ, imu.latency_s)}, tk, NullEngine(),
                     1.0, lambda sol: None, log, nominal_hz={"imu": RATE_HZ})
     reads: list[tuple[int, bytes]] = []
+    if lost is not None:
+        kept = [k for k, (t_rel, _) in enumerate(frames) if not lost[0] <= t_rel < sum(lost)]
+        frames, samples = [frames[k] for k in kept], [samples[k] for k in kept]
     for t_rel, frame in frames:
         due = round((T0 + t_rel) * 1e9) - HOST_OFFSET_NS + PTY_WAKEUP_NS
         if stall is not None and stall[0] <= t_rel < stall[0] + stall[1]:
@@ -83,11 +88,27 @@ def test_frames_read_one_by_one_are_stamped_with_their_sample_times(kind):
 
 
 @pytest.mark.parametrize("kind", ["xsens", "kvh"])
-def test_a_150_ms_stall_neither_drops_nor_mis_stamps_samples(kind):
-    errors, pipe = run(kind, stall=(5.0, 0.15))
+@pytest.mark.parametrize("stall_s", [0.15, 1.5, 3.0])
+def test_a_stall_neither_drops_nor_mis_stamps_samples(kind, stall_s):
+    """One longer than the KVH sequence's wrap (1.28 s) too: the frames that waited are all in
+    the one read, a sequence step apart."""
+    errors, pipe = run(kind, stall=(5.0, stall_s))
     h = pipe.health["imu"]
     assert h.late == h.duplicate == 0, (h.late, h.duplicate)
     assert max(abs(e) for e in errors) < 1e-3
+
+
+@pytest.mark.parametrize("kind", ["xsens", "kvh"])
+@pytest.mark.parametrize("lost_s", [0.5, 1.5, 3.0])
+def test_frames_lost_for_longer_than_the_sequence_wrap_keep_their_times(kind, lost_s):
+    """A KVH frame's 7-bit sequence wraps every 1.28 s at 100 Hz: after 1.5 s of lost frames
+    its shortest step is 0.22 s, and the frames after the dropout were stamped 1.28 s early
+    until a second of rejects restarted the sample clock. The host time says how many wraps."""
+    errors, pipe = run(kind, lost=(5.0, lost_s))
+    h = pipe.health["imu"]
+    assert h.late == h.duplicate == 0, (h.late, h.duplicate)
+    assert len(errors) > 900 - 100 * lost_s and max(abs(e) for e in errors) < 1e-3
+    assert pipe.stampings["imu"].device.device.stats.restarts == 0
 
 
 def test_xsens_sample_time_fine_wrap_changes_nothing():

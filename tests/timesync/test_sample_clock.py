@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import random
 
-from surveynav.timesync import NS_PER_S, ClockModel, DeviceStamper, SyncState, sample_clock_config
+from surveynav.timesync import (NS_PER_S, ClockModel, DeviceStamper, SyncState, TickCounter,
+                                sample_clock_config)
 
 PERIOD_NS = 10_000_000  # 100 Hz
 LATENCY_NS = 390_000  # the frame's wire time, the configured latency_s
@@ -89,3 +90,21 @@ def test_stalled_arrivals_after_locking_leave_the_fit_where_it_was():
     errors = _stamp_errors(model, _arrivals(900, seed=2, late=late, stall=(700, 15)))
     assert max(abs(e) for e in errors) < 200_000, max(errors, key=abs)
     assert model.stats.restarts == 0
+
+
+def test_wraps_of_a_7_bit_sequence_counted_from_elapsed_time():
+    """A KVH frame carries a 7-bit sequence: 1.28 s at 100 Hz. After frames stop for longer
+    than that (a USB adapter reset, a line dropout), the shortest step is short by whole
+    counter periods; the elapsed host time says how many."""
+    counter = TickCounter(7, PERIOD_NS)
+    assert counter.unwrap(120) == 120 * PERIOD_NS
+    # 150 frames (1.5 s) lost: sequence 120 -> 14, which the shortest step reads as 22 frames.
+    assert counter.unwrap((120 + 150) % 128, elapsed_ns=150 * PERIOD_NS + 300_000) == 270 * PERIOD_NS
+    # Ordinary steps, with arrival jitter well under half a counter period.
+    assert counter.unwrap(15, elapsed_ns=PERIOD_NS - 400_000) == 271 * PERIOD_NS
+    assert counter.unwrap(17, elapsed_ns=2 * PERIOD_NS + 5_000_000) == 273 * PERIOD_NS
+    # Frames that waited in a buffer: host time runs short (the step stands) or long.
+    assert counter.unwrap(40, elapsed_ns=0) == 296 * PERIOD_NS
+    assert counter.unwrap(41, elapsed_ns=PERIOD_NS + 900_000_000) == 297 * PERIOD_NS
+    # A dropout seen 100 ms short (drift over a long gap, a late previous frame): still 1 wrap.
+    assert counter.unwrap(41 + 22, elapsed_ns=150 * PERIOD_NS - 100_000_000) == 447 * PERIOD_NS

@@ -101,10 +101,10 @@ class Pipeline:
             for mark in marks:
                 self.stampings[name].observe_time_mark(mark)
             marks.clear()
-        for rec in records:
+        for i, rec in enumerate(records):
             if isinstance(rec, GnssFix):
                 self._log_pps(None, self.timekeeper.on_fix(rec, host_ns))
-            t = self.stampings[name].stamp(rec, host_ns, rec is records[-1])
+            t = self.stampings[name].stamp(rec, host_ns, len(records) - 1 - i)
             if t is None or not math.isfinite(t):
                 health.unstamped += 1
                 stamps.append((math.nan, RawFlag.UNSTAMPED))

@@ -219,9 +219,11 @@ class Stamping:
         self.latched = DeviceStamper(ClockModel(name=f"{kind.value}-pps"))
         self.state = SyncState.UNLOCKED
         # KVH frames carry only a 7-bit sequence counter: with the nominal period it is the
-        # device clock (a gap of 128 frames or more is ambiguous); Xsens SampleTimeFine (10 kHz)
-        # wraps after 4.97 days of uptime and is unwrapped here
-        self.sequence = TickCounter(7, round(1e9 / rate_hz))
+        # device clock, its wraps (every 128 frames) counted from host time (_sequence_ticks);
+        # Xsens SampleTimeFine (10 kHz) wraps after 4.97 days of uptime and is unwrapped here
+        self.period_ns = round(1e9 / rate_hz)
+        self.sequence = TickCounter(7, self.period_ns)
+        self._sequence_due_ns: int | None = None
         self.fine = TickCounter(32, 100_000)
 
     def observe_time_mark(self, mark: Ch10Time) -> None:
@@ -229,12 +231,15 @@ class Stamping:
         gps_second = mark.gps_ns(self.leap_seconds) // 1_000_000_000
         self.latched.observe_pps(mark.rtc_ns, gps_second)
 
-    def stamp(self, record, arrival_ns: int, last_in_read: bool = True) -> float | None:
+    def stamp(self, record, arrival_ns: int, behind: int = 0) -> float | None:
+        """GPS s of ``record``, which arrived at host ``arrival_ns`` in a read with ``behind``
+        more records after it; None while the clocks cannot map it."""
         if isinstance(record, GnssFix):
             return record.t
+        last_in_read = behind == 0  # a read's earlier records waited for it: not their arrival
         ticks = getattr(record, "time_ns", None)
         if ticks is None and getattr(record, "source", None) == "kvh":
-            ticks = self.sequence.unwrap(record.counter)
+            ticks = self._sequence_ticks(record.counter, arrival_ns, behind)
         elif ticks is not None and getattr(record, "source", None) == "xsens":
             ticks = self.fine.unwrap(ticks // 100_000)
         try:
@@ -256,6 +261,23 @@ class Stamping:
             return None
         self.state = st.state
         return st.t
+
+    def _sequence_ticks(self, counter: int, arrival_ns: int, behind: int) -> int:
+        """Device ns of a KVH frame's sequence ``counter``, its wraps (every 128 frames, 1.28 s
+        at 100 Hz) counted from the host time since the previous frame.
+
+        A frame's host time is its arrival less one period per frame behind it in the read:
+        a read's last frame came in within about a period of being sent, and each frame was
+        sampled a period before the next. Frames that waited out a stall of any length in one
+        read are then a period apart, as their counter says; a frame after a dropout is the
+        dropout's length after the previous one, which holds the wraps the counter cannot
+        show. (A stall's frames split over several reads make the first read's frames late by
+        what is still queued; over 0.96 s of that counts a wrap too many: TickCounter.unwrap.)
+        """
+        due = int(arrival_ns) - behind * self.period_ns
+        elapsed = None if self._sequence_due_ns is None else due - self._sequence_due_ns
+        self._sequence_due_ns = due
+        return self.sequence.unwrap(counter, elapsed)
 
 
 ChannelFactory = Callable[[], Channel]

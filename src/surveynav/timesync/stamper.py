@@ -158,8 +158,10 @@ class TickCounter:
 
     Notes
     -----
-    A gap longer than one counter period cannot be told from a short one; the device's clock
-    model then sees a step and restarts.
+    A gap of one counter period or more cannot be told from a shorter one by the counter
+    alone. Given the time that elapsed, :meth:`unwrap` adds the whole periods it implies (a
+    7-bit KVH sequence at 100 Hz wraps every 1.28 s); without it the device's clock model sees
+    a step and restarts.
     """
 
     def __init__(self, bits: int, tick_ns_num: int, tick_ns_den: int = 1) -> None:
@@ -170,13 +172,27 @@ class TickCounter:
         self._last_raw: int | None = None
         self._total = 0
 
-    def unwrap(self, raw: int) -> int:
-        """Device ns for the raw counter value ``raw`` (the first value maps to its own ticks)."""
+    def unwrap(self, raw: int, elapsed_ns: int | None = None) -> int:
+        """Device ns for the raw counter value ``raw`` (the first value maps to its own ticks).
+
+        ``elapsed_ns``: the host time since the previous value, ns, or None. The step is the
+        shortest one plus the whole counter periods that ``elapsed_ns`` holds beyond it. Host
+        time measured from arrivals runs long rather than short (a value that waited in a
+        buffer arrives late, never early), so it may exceed the device's elapsed time by up to
+        3/4 of a counter period, or fall short of it by 1/4 (drift over a long gap, an earlier
+        value's own delay); a step longer than ``elapsed_ns`` stands.
+        """
         raw = int(raw) % self._modulus
         if self._last_raw is None:
             self._total = raw
         else:
-            self._total += (raw - self._last_raw) % self._modulus
+            step = (raw - self._last_raw) % self._modulus
+            if elapsed_ns is not None:
+                # periods = floor((elapsed - step * tick) / (modulus * tick) + 1/4), tick = num / den
+                period = self._modulus * self._num
+                beyond = int(elapsed_ns) * self._den - step * self._num
+                step += self._modulus * max(0, (beyond + period // 4) // period)
+            self._total += step
         self._last_raw = raw
         return div_round(self._total * self._num, self._den)
 
