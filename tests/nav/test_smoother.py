@@ -295,12 +295,13 @@ def test_smooth_command_json_keys(tmp_path):
     assert main(["smooth", str(folder), "--json", str(out_json), "--no-progress",
                  "--gnss-outages", "80:100"]) == 0
     report = json.loads(out_json.read_text())
-    for key in ("imu_samples", "duration_s", "wall_s", "realtime_factor", "horizontal_rms_m",
-                "vertical_rms_m", "cep50_m", "outages", "outage_max_horizontal_rms_m"):
-        assert key in report
+    assert main(["process", str(folder), "--json", str(tmp_path / "process.json"),
+                 "--no-progress", "--gnss-outages", "80:100"]) == 0
+    assert set(json.loads((tmp_path / "process.json").read_text())) <= set(report)
     assert report["method"] == "rts" and "forward" in report
     # the forward block has every figure the smoothed block has, growth metric included
-    figures = set(report) - {"input", "method", "strategy", "solution_csv", "forward"}
+    figures = set(report) - {"dataset", "strategy", "odometer", "solution_csv", "input", "method",
+                             "forward"}
     assert "outage_max_error_growth_m" in figures
     assert set(report["forward"]) == figures
     assert report["forward"]["outage_max_error_growth_m"] is not None
