@@ -3,6 +3,7 @@ merged by rewinding to a checkpoint. After all of it the engine must be bit for 
 the time-ordered offline feed; a measurement behind the window is refused; a replay in the same
 order gives the same solutions."""
 
+import gc
 import random
 
 import numpy as np
@@ -14,6 +15,7 @@ from surveynav.nav.engine import Engine
 from surveynav.runner import feed_in_time_order
 from surveynav.sim.drive import simulate
 from surveynav.sim.scenario import load_scenario
+from surveynav.types import Strategy
 
 
 @pytest.fixture(scope="module")
@@ -134,3 +136,20 @@ def test_a_replay_copies_only_the_checkpoints_it_rewinds_to(data):
     assert len(copies) == len(planned.plan) <= p.rewinds
     due = (data.imu[-1].t - data.imu[0].t) / 0.1  # checkpoints the daemon copies
     assert len(copies) < 0.3 * due
+
+
+def test_the_feeds_and_the_engine_make_no_reference_cycles(data):
+    """run_engine turns the garbage collector off on this promise (surveynav.runner)."""
+    arrivals = _arrivals(data, 0.08, -0.004, random.Random(4))
+    Engine(data.engine_config())  # the first engine imports what it needs
+    was_on = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        feed_in_arrival_order(LiveFeed(Engine(data.engine_config()), 0.5), arrivals)
+        feed_in_time_order(Engine(data.engine_config(), Strategy.PREVIOUS), data.imu, data.gnss,
+                           data.wheel)
+        assert gc.collect() == 0
+    finally:
+        if was_on:
+            gc.enable()

@@ -38,18 +38,20 @@ class RunResult:
 
 
 @contextlib.contextmanager
-def _collector_sees_only_new_objects():
-    """The data set (10^5-10^6 records, none in a reference cycle) out of the garbage
-    collector's full passes while the engine runs: they walked it again and again (10-20 % of
-    a long run). Left alone if the caller froze objects itself."""
-    if gc.get_freeze_count():
+def _no_collector():
+    """The garbage collector off while the engine runs: the engine and the feeds make no
+    reference cycles (every object goes when its last reference does), so its passes over the
+    young objects (30k Solutions per 300 s) and the data set found nothing, at 5 % of a replay.
+    Cycles made anyway (a caught exception's traceback) are collected when it is back on. Left
+    alone if the caller turned it off itself."""
+    if not gc.isenabled():
         yield
         return
-    gc.freeze()
+    gc.disable()
     try:
         yield
     finally:
-        gc.unfreeze()
+        gc.enable()
 
 
 def _in_windows(t: float, windows) -> bool:
@@ -95,7 +97,7 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
         wheel = (dataset.wheel or []) if use_odometer else []
         odo = (dataset.odometer or []) if use_odometer else []
     began = time.perf_counter()
-    with _collector_sees_only_new_objects():
+    with _no_collector():
         if arrivals is not None:
             solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
         else:
