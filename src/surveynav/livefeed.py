@@ -126,17 +126,33 @@ class LiveFeed:
     def imu(self, sample) -> Solution | None:
         """Step the engine on one IMU sample (after ``self.t``); its Solution, None while the
         engine aligns or if it raised (counted, ``last_error``)."""
-        return self._step(sample, refeed=False)
+        t = sample.t
+        self._journal.append((_IMU, sample))
+        gnss, wheel, odo = self._pending
+        # one test per queue and sample: the usual case (nothing due yet) costs no loop
+        if (gnss and gnss[0].t <= t) or (wheel and wheel[0].t <= t) or (odo and odo[0].t <= t):
+            self._add_due(t)
+        self.t = t
+        try:
+            sol = self.engine.add_imu(sample)
+        except Exception as exc:  # one bad sample must not stop the feed (counted)
+            self.counters.engine_errors += 1
+            self.last_error = exc
+            sol = None
+        plan = self.plan
+        if (t in plan) if plan is not None else (
+                not self._checkpoints or t >= self._checkpoints[-1].t + self.checkpoint_s):
+            self._checkpoint(t)
+        return sol
 
     # -- machinery ---------------------------------------------------------------------------
     def _queue(self, kind: Kind, record) -> None:
         bisect.insort(self._pending[kind], record, key=_time)
         self._journal.append((kind, record))
 
-    def _step(self, sample, refeed: bool):
-        t = sample.t
+    def _add_due(self, t: float) -> None:
+        """Add the queued measurements at or before ``t`` to the engine, kinds in Kind order."""
         engine = self.engine
-        self._journal.append((_IMU, sample))
         for kind, queue in enumerate(self._pending):
             if queue and queue[0].t <= t:
                 n = 1
@@ -146,19 +162,6 @@ class LiveFeed:
                 for rec in queue[:n]:
                     add(rec)
                 del queue[:n]
-        self.t = t
-        try:
-            sol = engine.add_imu(sample)
-        except Exception as exc:  # one bad sample must not stop the feed (counted)
-            self.counters.engine_errors += 1
-            self.last_error = exc
-            sol = None
-        if refeed:
-            self.counters.refed += 1
-        cps = self._checkpoints
-        if (t in self.plan) if self.plan is not None else (not cps or t >= cps[-1].t + self.checkpoint_s):
-            self._checkpoint(t)
-        return sol
 
     def _checkpoint(self, t: float) -> None:
         cps = self._checkpoints
@@ -187,7 +190,8 @@ class LiveFeed:
         self._queue(kind, record)
         for tag, item in tail:
             if tag == _IMU:
-                self._step(item, refeed=True)
+                self.imu(item)
+                self.counters.refed += 1
             else:
                 self._queue(tag, item)
 
