@@ -12,6 +12,7 @@ import time
 
 from surveynav.service.rawlog import (PART_KEY, ChunkFlag, LogSettings, LogState, RawFlag, RawLog, decode_raw,
                                       read_messages, read_metadata)
+from surveynav.service.replay import _split_raw
 
 
 def test_roundtrip(tmp_path):
@@ -33,6 +34,11 @@ def test_roundtrip(tmp_path):
     assert raws[-1].flags is ChunkFlag.IDLE_FLUSH and raws[-1].stamps == ()
     assert [t for t, *_ in msgs][-1] == "solution"
     assert read_metadata(log.path)["surveynav.config"]["text"] == "a = 1"
+    # the replay's own split of a read (plain ints, a fast path for one stamp) says the same
+    for (t, e, d, _), r in zip([m for m in msgs if m[1] == "surveynav.raw"], raws):
+        flush, raw, stamps = _split_raw(d)
+        assert (flush, raw) == (r.flags is ChunkFlag.IDLE_FLUSH, r.raw)
+        assert stamps == [(s, int(f)) for s, f in r.stamps]
 
 
 WRITER = textwrap.dedent("""

@@ -124,29 +124,52 @@ class WheelCanParser:
 
     def feed(self, data: bytes, t: float = 0.0) -> Iterator[tuple[bytes, object]]:
         """A byte stream of 16-byte ``struct can_frame``; every frame is stamped ``t``."""
-        self._buf += data
-        while len(self._buf) >= CAN_FRAME.size:
-            raw = bytes(self._buf[:CAN_FRAME.size])
-            del self._buf[:CAN_FRAME.size]
-            can_id, dlc, payload = CAN_FRAME.unpack(raw)
-            yield from self.feed_frame(can_id & CAN_EFF_MASK, payload[:min(dlc, 8)], t)
+        for can_id, payload in self._frames(data):
+            record = self._record(can_id, payload, t)
+            if record is not None:
+                yield pack_can_frame(can_id, payload, can_id > 0x7FF), record
+
+    def records(self, data: bytes, t: float = 0.0) -> list[WheelTicks | OdometerSpeed]:
+        """:meth:`feed`'s records without their frames re-packed (a log replay has the bytes)."""
+        out = []
+        for can_id, payload in self._frames(data):
+            record = self._record(can_id, payload, t)
+            if record is not None:
+                out.append(record)
+        return out
 
     def feed_frame(self, can_id: int, data: bytes, t: float) -> Iterator[tuple[bytes, object]]:
+        record = self._record(can_id, data, t)
+        if record is not None:
+            yield pack_can_frame(can_id, data, can_id > 0x7FF), record
+
+    def _frames(self, data: bytes) -> list[tuple[int, bytes]]:
+        """``(arbitration id, payload)`` of the complete frames buffered with ``data``."""
+        buf = self._buf
+        buf += data
+        end = len(buf) - len(buf) % CAN_FRAME.size
+        if not end:
+            return []
+        frames = CAN_FRAME.iter_unpack(bytes(buf[:end]))
+        del buf[:end]
+        return [(can_id & CAN_EFF_MASK, payload[:min(dlc, 8)]) for can_id, dlc, payload in frames]
+
+    def _record(self, can_id: int, data: bytes, t: float) -> WheelTicks | OdometerSpeed | None:
+        """One frame's record, or None (another id, a bad frame, a baseline, a fault)."""
         self.stats.bytes += len(data)
         if can_id != self.message.frame_id:
             self.counters.other_frames += 1
-            return
+            return None
         try:
-            raw_values = self.message.decode(bytes(data), decode_choices=False, scaling=False)
-            values = (self.message.decode(bytes(data), decode_choices=False)
+            # decode_simple: what decode() calls for a message that is not a container
+            raw_values = self.message.decode_simple(bytes(data), decode_choices=False, scaling=False)
+            values = (self.message.decode_simple(bytes(data), decode_choices=False)
                       if self.config.kind is Kind.SPEEDS else raw_values)
         except Exception:  # cantools raises DecodeError, ValueError or struct.error on short payloads
             self.stats.bad_frames += 1
-            return
+            return None
         self.stats.frames += 1
-        record = self._on_values(raw_values, values, t)
-        if record is not None:
-            yield pack_can_frame(can_id, data, can_id > 0x7FF), record
+        return self._on_values(raw_values, values, t)
 
     def _on_values(self, raw: dict, values: dict, t: float) -> WheelTicks | OdometerSpeed | None:
         cfg = self.config

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-import heapq
 import json
 import math
+import operator
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -90,7 +91,7 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     if not got.imu:
         raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
-        lst.sort(key=lambda r: r.t)  # stable: the arrival order on equal times
+        lst.sort(key=_time)  # stable: the arrival order on equal times
     feed = recipe.get("feed")
     return McapDataset(
         imu=got.imu, gnss=got.gnss, wheel=got.wheel or None, odometer=got.odometer or None,
@@ -119,7 +120,7 @@ def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
                 _add_truth(got, json.loads(data))
             elif topic == "init":
                 got.init_t = json.loads(data)["t_gps_s"]
-    lanes = []
+    entries: list[tuple[int, FeedKind | None, object]] = []  # (log position, kind, sample)
     for name, ch in channels.items():
         samples, origin, mismatches = ch.replay(reads[name])
         got.mismatches += mismatches
@@ -135,14 +136,22 @@ def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
                      for s in samples]
             got.odometer += [s for s, k in zip(samples, kinds) if k is FeedKind.ODOMETER]
             got.wheel += [s for s, k in zip(samples, kinds) if k is FeedKind.WHEEL]
-        lanes.append(zip([pos[k] for k in origin], range(len(samples)), kinds, samples))
-    got.arrivals = [(k, s) for _p, _i, k, s in heapq.merge(*lanes, key=lambda e: e[:2])]
+        entries += zip([pos[k] for k in origin], kinds, samples)
+    # a stable sort on the log position alone: a read belongs to one channel, whose samples
+    # are in order already (timsort merges the channels' sorted runs)
+    entries.sort(key=_first)
+    got.arrivals = [(k, s) for _p, k, s in entries]
     return got
 
 
 def _split_raw(data: bytes) -> tuple[bool, bytes, list[tuple[float, int]]]:
     """``(idle_flush, raw, stamps)`` of a logged read, flags as plain ints (what
-    :meth:`~.sensors.Channel.replay` takes; :func:`~.rawlog.decode_raw` builds enums, slower)."""
+    :meth:`~.sensors.Channel.replay` takes; :func:`~.rawlog.decode_raw` builds enums, slower).
+    Most reads made one record: header and its stamp in one unpack."""
+    if len(data) >= _ONE_SIZE:
+        _host_ns, n, flags, t, flag = _unpack_one(data)
+        if n == 1:
+            return bool(flags & _IDLE_FLUSH), data[_ONE_SIZE:], [(t, flag)]
     _host_ns, n, flags = _unpack_header(data)
     end = _HEADER_SIZE + n * _STAMP_SIZE
     stamps = list(_iter_stamps(memoryview(data)[_HEADER_SIZE:end]))
@@ -151,7 +160,10 @@ def _split_raw(data: bytes) -> tuple[bool, bytes, list[tuple[float, int]]]:
 
 _unpack_header, _HEADER_SIZE = RAW_HEADER.unpack_from, RAW_HEADER.size
 _iter_stamps, _STAMP_SIZE = RAW_STAMP.iter_unpack, RAW_STAMP.size
+_ONE = struct.Struct("<" + RAW_HEADER.format.lstrip("<") + RAW_STAMP.format.lstrip("<"))
+_unpack_one, _ONE_SIZE = _ONE.unpack_from, _ONE.size
 _IDLE_FLUSH = int(ChunkFlag.IDLE_FLUSH)
+_first, _time = operator.itemgetter(0), operator.attrgetter("t")
 
 
 def _add_truth(got: _Collected, msg: dict) -> None:

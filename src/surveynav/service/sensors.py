@@ -61,14 +61,18 @@ class Channel:
     def sample(self, record, t: float) -> Sample:
         raise NotImplementedError
 
+    def engine_record(self, record, t: float):
+        """``sample(record, t).record`` (a channel may build it without the Sample)."""
+        return self.sample(record, t).record
+
     def replay(self, reads: list[tuple[bool, bytes, tuple]]) -> tuple[list, list[int], int]:
         """The engine records a log's reads of this sensor make, the index in ``reads`` of the
         read each came from (to interleave channels in log order), and how many reads mismatched.
 
         ``reads`` are ``(idle_flush, raw, stamps)`` in log order, ``stamps`` the logged
         ``(t, flag)`` per record the live parser made of ``raw``: each record with flag 0
-        (:class:`~.rawlog.RawFlag` NONE, fed to the engine live) becomes ``sample(record,
-        t).record``. A read whose record count differs from its stamps counts as a mismatch
+        (:class:`~.rawlog.RawFlag` NONE, fed to the engine live) becomes ``engine_record(record,
+        t)``. A read whose record count differs from its stamps counts as a mismatch
         (its records and stamps are paired up to the shorter). Subclasses may do this faster;
         the result is the same as feeding the reads one by one.
         """
@@ -76,15 +80,16 @@ class Channel:
         origin: list[int] = []
         mismatches = 0
         marks = getattr(self, "time_marks", None)
+        parse, flush, engine_record = self.parse, self.flush, self.engine_record
         for k, (idle_flush, raw, stamps) in enumerate(reads):
-            records = self.flush() if idle_flush else self.parse(raw)
+            records = flush() if idle_flush else parse(raw)
             if marks:
                 marks.clear()  # the clock was fitted live; its result is in the stamps
             if len(records) != len(stamps):
                 mismatches += 1
             for record, (t, flag) in zip(records, stamps):
                 if not flag:
-                    out.append(self.sample(record, t).record)
+                    out.append(engine_record(record, t))
                     origin.append(k)
         return out, origin, mismatches
 
@@ -118,15 +123,15 @@ class ImuChannel(Channel):
         if not isinstance(self.parser, Ch10UdpParser):
             return super().replay(reads)
         batch = DatagramBatch(self.parser, [b"" if flush else raw for flush, raw, _ in reads])
-        regular, buffered = batch.regular, self.parser.packets.has_partial_packet
+        # where a run of batch-decodable reads ends: list.index finds the next False at C speed
+        plain = [reg and not flush for reg, (flush, _, _) in zip(batch.regular, reads)]
+        plain.append(False)
+        buffered = self.parser.packets.has_partial_packet
         out: list[ImuSample] = []
         origin: list[int] = []
         mismatches, i, n = 0, 0, len(reads)
         while i < n:
-            j = i
-            if not buffered():
-                while j < n and regular[j] and not reads[j][0]:
-                    j += 1
+            j = i if buffered() else plain.index(False, i)
             if j == i:  # not regular, or the parser holds part of a packet: the usual way
                 got, _, bad = super().replay(reads[i:i + 1])
                 out += got

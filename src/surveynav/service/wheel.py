@@ -22,12 +22,15 @@ class WheelChannel(Channel):
         self.stats = self.parser.stats
 
     def parse(self, raw: bytes) -> list:
-        return [rec for _, rec in self.parser.feed(raw)]
+        return self.parser.records(raw)
 
     def sample(self, record, t: float) -> Sample:
+        return Sample(self.name, Kind.WHEEL, t, self.engine_record(record, t))
+
+    def engine_record(self, record, t: float) -> WheelTicks | OdometerSpeed:
         if isinstance(record, OdometerSpeed):
-            return Sample(self.name, Kind.WHEEL, t, OdometerSpeed(t, record.speed))
-        return Sample(self.name, Kind.WHEEL, t, WheelTicks(t, record.count))
+            return OdometerSpeed(t, record.speed)
+        return WheelTicks(t, record.count)
 
     @property
     def missed(self) -> int:
