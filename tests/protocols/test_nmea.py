@@ -78,6 +78,18 @@ def test_end_sentence_closes_the_epoch_at_once_and_late_sentences_are_counted() 
     assert parser.late_sentences == 1 and parser.epochs == 1
 
 
+def test_a_repeated_sentence_is_decoded_once_and_counted_each_time() -> None:
+    """The GSA and VTG of these epochs repeat: their decoding is reused, with the same fixes."""
+    data = epoch("101500.20") + epoch("101500.40") + epoch("101500.60")
+    cached = NmeaParser()
+    sentences = [r for _, r in cached.feed(data) if isinstance(r, NmeaSentence)]
+    gsa = [r.message for r in sentences if r.msg_id == "GSA" and r.talker == "GP"]
+    assert len(gsa) == 3 and gsa[0] is gsa[1] is gsa[2]
+    assert cached.stats.frames == 18
+    fresh = [fixes_of(NmeaParser(), epoch(t))[0] for t in ("101500.20", "101500.40", "101500.60")]
+    assert fixes_of(cached, b"") == fresh[2:] and fixes_of(NmeaParser(), data) == fresh
+
+
 def test_gga_without_a_known_date_is_dropped_until_rmc_or_zda_gives_one() -> None:
     gga = s("GPGGA,101500.00,3540.0,N,13945.0,E,1,08,1.0,10.0,M,30.0,M,,")
     parser = NmeaParser()

@@ -44,6 +44,7 @@ VERTICAL_VEL_SIGMA = 100.0  # m/s
 DEFAULT_SPEED_SIGMA = 0.1  # m/s
 _TIMED = frozenset({"GGA", "RMC", "GST", "ZDA", "GLL"})
 _HALF_DAY = 43200.0  # s: a time-of-day step back larger than this is a midnight rollover
+_DECODED_KINDS = 64  # sentence kinds remembered: a receiver sends a dozen talker/type pairs
 
 
 def utc_to_gps(utc: _dt.datetime, leap_seconds: int = DEFAULT_LEAP_SECONDS) -> float:
@@ -164,6 +165,10 @@ class NmeaParser(StreamParser):
         self._closed_time: _dt.time | None = None
         self._last_tod: int | None = None  # time of day (s) of the last epoch, for rollover
         self._in_garbage = False
+        # the last sentence of each kind and its decoding: pynmeagps is deterministic and its
+        # messages immutable, so a repeated sentence (GSA changes only with the satellites in
+        # use) is not decoded again; pynmeagps is most of a replay's NMEA time
+        self._last_decoded: dict[bytes, tuple[bytes, object]] = {}
 
     # -- framing ---------------------------------------------------------------------------
     def _records(self, line: bytes) -> Iterator[tuple[bytes, object]]:
@@ -221,10 +226,18 @@ class NmeaParser(StreamParser):
         if nmea_checksum(text[1:star]) != text[star + 1 :].upper():
             self.stats.bad_frames += 1
             return None
-        try:
-            msg = NMEAReader.parse(text + b"\r\n", validate=0)
-        except Exception:  # pynmeagps raises several unrelated types on malformed fields
-            msg = None
+        kind = text[:6]  # "$GPGSA": one slot per talker and sentence type
+        last = self._last_decoded.get(kind)
+        if last is not None and last[0] == text:
+            msg = last[1]  # the same sentence again: decoded already
+        else:
+            try:
+                msg = NMEAReader.parse(text + b"\r\n", validate=0)
+            except Exception:  # pynmeagps raises several unrelated types on malformed fields
+                msg = None
+            if len(self._last_decoded) >= _DECODED_KINDS:
+                self._last_decoded.clear()  # a stream of ever new kinds: garbage with good sums
+            self._last_decoded[kind] = (text, msg)
         ident = getattr(msg, "identity", "") or ""
         if msg is None or len(ident) < 3:
             self.stats.bad_frames += 1
