@@ -153,3 +153,19 @@ def test_the_feeds_and_the_engine_make_no_reference_cycles(data):
     finally:
         if was_on:
             gc.enable()
+
+
+def test_a_checkpoint_outlives_changes_to_the_engines_restored_from_it(data):
+    """Arrays are kept as copies beside a checkpoint's pickle and copied again at each restore;
+    the frozen records are kept as they are."""
+    feed = LiveFeed(Engine(data.engine_config()), 0.5)
+    feed_in_arrival_order(feed, _arrivals(data, 0.08, 0.0, random.Random(5))[:12000])
+    cp = feed._checkpoints[-1]
+    feed._restore(cp)
+    engine = feed.engine
+    p0, sensors0, fix = engine._filter.P.copy(), list(engine._sensors), engine._last_fix
+    engine._filter.P[:] = 0.0
+    engine._sensors[0] = 1.0
+    feed._restore(cp)
+    assert np.array_equal(engine._filter.P, p0) and engine._sensors == sensors0
+    assert fix is not None and engine._last_fix is fix

@@ -7,9 +7,10 @@ Holding every IMU sample back until no slower sensor can still deliver something
 that latency on every published solution; instead :class:`LiveFeed` steps the engine on each IMU
 sample at once and, when a measurement turns out to be older than the engine's time, *rewinds*:
 
-* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine (pickled:
-  ~50 us each way, a third of ``copy.deepcopy``; the config and the history are shared) and of
-  the measurements waiting for their IMU sample, and a journal of what it was fed since;
+* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine (pickled,
+  its records, enums and arrays kept beside the bytes: ~60 us each way in a replay, half of a
+  plain pickle; the config and the history are shared) and of the measurements waiting for
+  their IMU sample, and a journal of what it was fed since;
 * a measurement at time t <= the engine's time restores the newest checkpoint before t, inserts
   the measurement, and re-feeds the journal from there (checkpoints after it are taken again);
   the re-fed solutions are not returned: they were published already, as predictions;
@@ -27,12 +28,17 @@ from __future__ import annotations
 
 import bisect
 import enum
+import io
+import itertools
 import math
 import pickle
+import weakref
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-from .types import Solution
+import numpy as np
+
+from .types import GnssFix, ImuSample, InnovationStats, OdometerSpeed, Solution, WheelTicks
 
 
 class Kind(enum.IntEnum):
@@ -64,7 +70,8 @@ class FeedCounters:
 class _Checkpoint:
     t: float  # GPS s of the IMU sample just fed
     journal_len: int
-    engine: bytes  # the engine pickled (config and history by reference)
+    engine: bytes  # the engine pickled (config and history by reference), see LiveFeed._copy
+    kept: "_Kept"  # what the pickle refers to instead of holding it
     pending: tuple[list, list, list]
     history_len: int
 
@@ -165,7 +172,7 @@ class LiveFeed:
 
     def _checkpoint(self, t: float) -> None:
         cps = self._checkpoints
-        cps.append(_Checkpoint(t, len(self._journal), self._copy(self.engine),
+        cps.append(_Checkpoint(t, len(self._journal), *self._copy(self.engine),
                                tuple(list(q) for q in self._pending), self._history_len()))
         # keep the newest checkpoint at or before the horizon, so that the horizon is covered
         # (a planned one may serve a measurement up to a checkpoint spacing older than that)
@@ -195,15 +202,19 @@ class LiveFeed:
             else:
                 self._queue(tag, item)
 
-    def _copy(self, engine) -> bytes:
+    def _copy(self, engine) -> tuple[bytes, "_Kept"]:
         """The engine pickled without its config (frozen) and history (only grows; cut back on
-        restore: copying it would cost O(run)), which stay shared."""
+        restore: copying it would cost O(run)), which stay shared; its records, enums and
+        arrays beside the bytes (:class:`_EnginePickler`)."""
         own = vars(engine)
         shared = {k: own.pop(k) for k in _SHARED if k in own}
+        kept = _Kept()
+        buf = io.BytesIO()
         try:
-            return pickle.dumps(engine, protocol=pickle.HIGHEST_PROTOCOL)
+            _EnginePickler(buf, kept).dump(engine)
         finally:
             own.update(shared)
+        return buf.getvalue(), kept
 
     def _restore(self, cp: _Checkpoint) -> None:
         own = vars(self.engine)
@@ -221,6 +232,55 @@ class LiveFeed:
     def _history_len(self) -> int:
         hist = getattr(self.engine, "history", None)
         return 0 if hist is None else len(hist)
+
+
+class _Kept(list):
+    """What a checkpoint keeps beside its pickle. The pickle can only name it, by ``key``: the
+    checkpoint holds the list, ``_KEPT`` finds it (weakly: a dropped checkpoint frees it)."""
+
+    __slots__ = ("key", "__weakref__")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.key = next(_kept_keys)
+        _KEPT[self.key] = self
+
+
+_KEPT: "weakref.WeakValueDictionary[int, _Kept]" = weakref.WeakValueDictionary()
+_kept_keys = itertools.count()
+
+
+def _kept(key: int, i: int):
+    return _KEPT[key][i]
+
+
+def _kept_copy(key: int, i: int):
+    return _KEPT[key][i].copy()
+
+
+class _EnginePickler(pickle.Pickler):
+    """Pickles an engine with its immutable records and its enums kept as they are (beside the
+    bytes, in ``kept``) and its arrays as copies kept there, copied again at each restore:
+    pickling them made half of a checkpoint's cost (the frozen records go through Python-level
+    ``__getstate__``/``__setstate__``, each array through ``__reduce__`` and ``frombuffer``)."""
+
+    def __init__(self, file, kept: _Kept) -> None:
+        super().__init__(file, pickle.HIGHEST_PROTOCOL)
+        self.kept = kept
+
+    def reducer_override(self, obj):
+        cls = type(obj)
+        if cls is np.ndarray and not obj.dtype.hasobject:
+            self.kept.append(obj.copy())
+            return _kept_copy, (self.kept.key, len(self.kept) - 1)
+        if cls in _RECORDS or isinstance(obj, enum.Enum):
+            self.kept.append(obj)
+            return _kept, (self.kept.key, len(self.kept) - 1)
+        return NotImplemented
+
+
+# frozen records whose fields are all immutable (numbers, tuples, enums, datetimes)
+_RECORDS = frozenset({GnssFix, ImuSample, WheelTicks, OdometerSpeed, InnovationStats, Solution})
 
 
 def planned_checkpoints(arrivals: Sequence[tuple[Kind | None, object]],

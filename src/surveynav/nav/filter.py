@@ -89,7 +89,6 @@ class ErrorStateFilter:
         self._some_inactive = False
         self._unsym = 0
         self.thresholds = chi2_thresholds(gate_probability)
-        self._eye = np.eye(N_STATES)
 
     def reset(self, p0_diag, active=None) -> None:
         """Re-initialize P to ``diag(p0_diag)``, zero for inactive states (``previous`` strategy)."""
