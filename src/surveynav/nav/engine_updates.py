@@ -21,30 +21,64 @@ _TWO_PI = 2.0 * math.pi
 COURSE_INIT_SIGMA_RAD = math.radians(5.0)
 
 # The Solution is built once per IMU sample. A frozen dataclass's __init__ sets each of its 22
-# fields through object.__setattr__ (2.2 us); setting the slots through their descriptors costs
-# half. Same object, same field order (tests/nav/test_engine.py compares the two); a
-# __post_init__, if Solution ever gets one, makes this fall back to the plain constructor.
+# fields through object.__setattr__ (2.3 us). It is built instead as an instance of a plain class
+# with the same slots -- 22 ordinary attribute stores -- whose class is then set to Solution
+# (CPython allows that between classes of one layout): the same object, 0.4 us
+# (tests/nav/test_engine.py compares the two). If Solution gets a __post_init__ or its fields
+# another order, or the class cannot be set, the plain constructor is used.
 _SOLUTION_FIELDS = ("t", "lat", "lon", "h", "vel_ned", "roll", "pitch", "heading", "sigma_pos_ned",
                     "sigma_vel_ned", "sigma_att", "mode", "vms_scale_factor", "vms_boresight_azimuth",
                     "vms_boresight_pitch", "sigma_vms", "accel_bias", "gyro_bias", "wander_angle",
                     "accel_body", "rate_body", "innovations")
-(_s0, _s1, _s2, _s3, _s4, _s5, _s6, _s7, _s8, _s9, _s10, _s11, _s12, _s13, _s14, _s15, _s16, _s17,
- _s18, _s19, _s20, _s21) = (Solution.__dict__[n].__set__ for n in _SOLUTION_FIELDS)
-_new = object.__new__
 
 
-def _fast_solution(a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16, a17,
-                   a18, a19, a20, a21) -> Solution:
-    o = _new(Solution)
-    _s0(o, a0), _s1(o, a1), _s2(o, a2), _s3(o, a3), _s4(o, a4), _s5(o, a5), _s6(o, a6)
-    _s7(o, a7), _s8(o, a8), _s9(o, a9), _s10(o, a10), _s11(o, a11), _s12(o, a12), _s13(o, a13)
-    _s14(o, a14), _s15(o, a15), _s16(o, a16), _s17(o, a17), _s18(o, a18), _s19(o, a19)
-    _s20(o, a20), _s21(o, a21)
+class _SolutionBuilder:
+    __slots__ = Solution.__slots__
+
+
+def _fast_solution(t, lat, lon, h, vel_ned, roll, pitch, heading, sigma_pos_ned, sigma_vel_ned,
+                   sigma_att, mode, vms_scale_factor, vms_boresight_azimuth, vms_boresight_pitch,
+                   sigma_vms, accel_bias, gyro_bias, wander_angle, accel_body, rate_body,
+                   innovations) -> Solution:
+    o = _SolutionBuilder()  # one store per line: a tuple-unpacking form is 20 % slower
+    o.t = t
+    o.lat = lat
+    o.lon = lon
+    o.h = h
+    o.vel_ned = vel_ned
+    o.roll = roll
+    o.pitch = pitch
+    o.heading = heading
+    o.sigma_pos_ned = sigma_pos_ned
+    o.sigma_vel_ned = sigma_vel_ned
+    o.sigma_att = sigma_att
+    o.mode = mode
+    o.vms_scale_factor = vms_scale_factor
+    o.vms_boresight_azimuth = vms_boresight_azimuth
+    o.vms_boresight_pitch = vms_boresight_pitch
+    o.sigma_vms = sigma_vms
+    o.accel_bias = accel_bias
+    o.gyro_bias = gyro_bias
+    o.wander_angle = wander_angle
+    o.accel_body = accel_body
+    o.rate_body = rate_body
+    o.innovations = innovations
+    o.__class__ = Solution
     return o
 
 
-_new_solution = (_fast_solution if tuple(f.name for f in fields(Solution)) == _SOLUTION_FIELDS
-                 and not hasattr(Solution, "__post_init__") else Solution)
+def _solution_builder():
+    if (tuple(f.name for f in fields(Solution)) != _SOLUTION_FIELDS
+            or hasattr(Solution, "__post_init__")):
+        return Solution
+    try:
+        _fast_solution(*range(len(_SOLUTION_FIELDS)))
+    except TypeError:  # the layouts differ after all
+        return Solution
+    return _fast_solution
+
+
+_new_solution = _solution_builder()
 
 
 class EngineUpdates:
