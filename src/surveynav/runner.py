@@ -38,12 +38,16 @@ class RunResult:
 
 
 @contextlib.contextmanager
-def _no_collector():
-    """The garbage collector off while the engine runs: the engine and the feeds make no
-    reference cycles (every object goes when its last reference does), so its passes over the
-    young objects (30k Solutions per 300 s) and the data set found nothing, at 5 % of a replay.
-    Cycles made anyway (a caught exception's traceback) are collected when it is back on. Left
-    alone if the caller turned it off itself."""
+def collector_paused():
+    """The garbage collector off for a block that makes no reference cycles (the engine, the
+    feeds, the replay's parsers: tests/test_livefeed.py, tests/service/test_replay_rotation.py),
+    whose objects then go to the oldest generation in one step.
+
+    Its passes during the block found nothing (5 % of a replay); the first one after it would
+    walk everything the block made (30k Solutions per 300 s, ~25 ms), so freeze + unfreeze
+    moves it all out of the young generation instead, unwalked. Left alone if the caller
+    turned the collector off itself; with objects frozen by the caller (the daemon's start-up)
+    the block's objects stay young, for unfreeze would thaw the caller's too."""
     if not gc.isenabled():
         yield
         return
@@ -51,6 +55,9 @@ def _no_collector():
     try:
         yield
     finally:
+        if not gc.get_freeze_count():
+            gc.freeze()  # every tracked object to the permanent generation, young count reset
+            gc.unfreeze()  # and from there into the oldest generation
         gc.enable()
 
 
@@ -97,7 +104,7 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
         wheel = (dataset.wheel or []) if use_odometer else []
         odo = (dataset.odometer or []) if use_odometer else []
     began = time.perf_counter()
-    with _no_collector():
+    with collector_paused():
         if arrivals is not None:
             solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
         else:

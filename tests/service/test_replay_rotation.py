@@ -1,6 +1,7 @@
 """A log rotated into several files: each part names its run and place, and replaying the last
 part goes through the parts before it, so that its solutions are still the published ones."""
 
+import gc
 import time
 from pathlib import Path
 
@@ -84,3 +85,18 @@ def test_a_part_whose_predecessor_is_gone_replays_alone(rotated, tmp_path):
     lonely = tmp_path / files[-1].name
     lonely.write_bytes(files[-1].read_bytes())
     assert run_parts(lonely) == [lonely]
+
+
+def test_a_replay_makes_no_reference_cycles(rotated):
+    """load_mcap_dataset and run_engine turn the garbage collector off on this promise."""
+    files, _published, _pipe = rotated
+    run_engine(load_mcap_dataset(files[-1]))  # what the first replay imports
+    was_on = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        run_engine(load_mcap_dataset(files[-1]))
+        assert gc.collect() == 0
+    finally:
+        if was_on:
+            gc.enable()

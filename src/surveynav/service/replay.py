@@ -19,7 +19,6 @@ start is the result of everything before it.
 from __future__ import annotations
 
 import dataclasses
-import gc
 import json
 import math
 import operator
@@ -31,6 +30,7 @@ import numpy as np
 from ..dataset import Dataset, DatasetConfig, InitialState, InitMode, OdometerFile
 from ..errors import DatasetError
 from ..livefeed import Kind as FeedKind
+from ..runner import collector_paused
 from ..settings import engine_config_from_json
 from ..types import ImuSample, OdometerSpeed, WheelTicks
 from .rawlog import (RAW_ENCODING, RAW_HEADER, RAW_STAMP, ChunkFlag, read_messages, read_metadata,
@@ -81,13 +81,8 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
     parts = run_parts(path)
     with temp_workdir() as work:
         channels = channels_from_recipe(recipe, Path(work))
-        gc_was_on = gc.isenabled()
-        gc.disable()  # parsing makes no reference cycles; the collector only walks the lists
-        try:
+        with collector_paused():  # parsing makes no reference cycles
             got = _collect(parts, channels, _Collected())
-        finally:
-            if gc_was_on:
-                gc.enable()
     if not got.imu:
         raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
