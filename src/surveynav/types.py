@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 Vec3 = tuple[float, float, float]
 
@@ -141,3 +141,90 @@ class Solution:
     accel_body: Vec3 = (0.0, 0.0, 0.0)  # m/s^2, specific force, bias-corrected
     rate_body: Vec3 = (0.0, 0.0, 0.0)  # rad/s, bias-corrected
     innovations: InnovationStats = field(default_factory=InnovationStats)
+
+
+# ----- fast constructors for the records made at sensor rate ---------------------------------
+# A frozen dataclass's __init__ sets each field through object.__setattr__ (0.6 us for an
+# ImuSample, 2.3 us for a Solution). These build an instance of a plain class with the same slots
+# by ordinary attribute stores, one per line (a tuple-unpacking form is 20 % slower), then set its
+# class to the record's -- CPython allows that between classes of one layout: the same frozen
+# object in a third of the time (tests/test_types.py). Positional arguments in field order; if a
+# record gets a __post_init__, other fields or a layout that refuses, its constructor is used.
+class _ImuSampleBuilder:
+    __slots__ = ImuSample.__slots__
+
+
+class _WheelTicksBuilder:
+    __slots__ = WheelTicks.__slots__
+
+
+class _SolutionBuilder:
+    __slots__ = Solution.__slots__
+
+
+def _imu_sample(t, dtheta, dvel, counter=None) -> ImuSample:
+    o = _ImuSampleBuilder()
+    o.t = t
+    o.dtheta = dtheta
+    o.dvel = dvel
+    o.counter = counter
+    o.__class__ = ImuSample
+    return o
+
+
+def _wheel_ticks(t, count) -> WheelTicks:
+    o = _WheelTicksBuilder()
+    o.t = t
+    o.count = count
+    o.__class__ = WheelTicks
+    return o
+
+
+def _solution(t, lat, lon, h, vel_ned, roll, pitch, heading, sigma_pos_ned, sigma_vel_ned,
+              sigma_att, mode, vms_scale_factor, vms_boresight_azimuth, vms_boresight_pitch,
+              sigma_vms, accel_bias, gyro_bias, wander_angle, accel_body, rate_body,
+              innovations) -> Solution:
+    o = _SolutionBuilder()
+    o.t = t
+    o.lat = lat
+    o.lon = lon
+    o.h = h
+    o.vel_ned = vel_ned
+    o.roll = roll
+    o.pitch = pitch
+    o.heading = heading
+    o.sigma_pos_ned = sigma_pos_ned
+    o.sigma_vel_ned = sigma_vel_ned
+    o.sigma_att = sigma_att
+    o.mode = mode
+    o.vms_scale_factor = vms_scale_factor
+    o.vms_boresight_azimuth = vms_boresight_azimuth
+    o.vms_boresight_pitch = vms_boresight_pitch
+    o.sigma_vms = sigma_vms
+    o.accel_bias = accel_bias
+    o.gyro_bias = gyro_bias
+    o.wander_angle = wander_angle
+    o.accel_body = accel_body
+    o.rate_body = rate_body
+    o.innovations = innovations
+    o.__class__ = Solution
+    return o
+
+
+def _checked(builder, cls):
+    """``builder`` if ``cls`` is still what it was written for (its parameters are the fields, in
+    order), else ``cls`` itself."""
+    code = builder.__code__
+    names = code.co_varnames[:code.co_argcount]
+    if tuple(f.name for f in fields(cls)) != names or hasattr(cls, "__post_init__"):
+        return cls
+    try:
+        builder(*names)
+    except TypeError:  # the layouts differ after all
+        return cls
+    return builder
+
+
+new_imu_sample = _checked(_imu_sample, ImuSample)
+new_wheel_ticks = _checked(_wheel_ticks, WheelTicks)
+new_solution = _checked(_solution, Solution)

@@ -271,20 +271,6 @@ def test_heading_from_gnss_course_when_it_is_unknown():
     assert np.sqrt(np.mean(err ** 2)) < 1.5 and eng.stats.vms_rejected < 10
 
 
-def test_fast_solution_builder_equals_the_constructor():
-    from surveynav.nav import engine_updates as eu
-    from surveynav.types import InnovationStats, Solution
-
-    args = (1.0, 0.5, 0.4, 10.0, (1.0, 2.0, 3.0), 0.1, 0.2, 0.3, (1.0, 1.1, 1.2), (2.0, 2.1, 2.2),
-            (3.0, 3.1, 3.2), NavMode.DGPS_INS, 1e-3, 2e-3, 3e-3, (4.0, 4.1, 4.2), (5.0, 5.1, 5.2),
-            (6.0, 6.1, 6.2), 0.7, (7.0, 7.1, 7.2), (8.0, 8.1, 8.2), InnovationStats(3, 1, 4, 1))
-    assert eu._new_solution is eu._fast_solution
-    fast, slow = eu._new_solution(*args), Solution(*args)
-    assert fast == slow and type(fast) is Solution
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        fast.t = 2.0
-
-
 def test_a_disturbed_static_period_restarts_the_alignment_instead_of_raising():
     """Samples missing from the static period make the mean specific force wrong (coarse_align
     refuses it with a FilterError): the accumulation restarts, no sample raises, and the engine

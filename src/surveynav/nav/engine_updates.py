@@ -4,11 +4,10 @@ and the per-sample Solution. A mixin of :class:`surveynav.nav.engine.Engine` (sp
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 
 import numpy as np
 
-from ..types import InnovationStats, Solution
+from ..types import InnovationStats, Solution, new_solution
 from . import error_model as em
 from . import measurements as ms
 from .filter import Block
@@ -19,67 +18,6 @@ _TWO_PI = 2.0 * math.pi
 # rad: above this heading sigma the EKF's small-angle linearization is no longer trustworthy
 # (a 5 deg error leaves 0.4 % in sin/cos), so the heading is taken from the GNSS course instead
 COURSE_INIT_SIGMA_RAD = math.radians(5.0)
-
-# The Solution is built once per IMU sample. A frozen dataclass's __init__ sets each of its 22
-# fields through object.__setattr__ (2.3 us). It is built instead as an instance of a plain class
-# with the same slots -- 22 ordinary attribute stores -- whose class is then set to Solution
-# (CPython allows that between classes of one layout): the same object, 0.4 us
-# (tests/nav/test_engine.py compares the two). If Solution gets a __post_init__ or its fields
-# another order, or the class cannot be set, the plain constructor is used.
-_SOLUTION_FIELDS = ("t", "lat", "lon", "h", "vel_ned", "roll", "pitch", "heading", "sigma_pos_ned",
-                    "sigma_vel_ned", "sigma_att", "mode", "vms_scale_factor", "vms_boresight_azimuth",
-                    "vms_boresight_pitch", "sigma_vms", "accel_bias", "gyro_bias", "wander_angle",
-                    "accel_body", "rate_body", "innovations")
-
-
-class _SolutionBuilder:
-    __slots__ = Solution.__slots__
-
-
-def _fast_solution(t, lat, lon, h, vel_ned, roll, pitch, heading, sigma_pos_ned, sigma_vel_ned,
-                   sigma_att, mode, vms_scale_factor, vms_boresight_azimuth, vms_boresight_pitch,
-                   sigma_vms, accel_bias, gyro_bias, wander_angle, accel_body, rate_body,
-                   innovations) -> Solution:
-    o = _SolutionBuilder()  # one store per line: a tuple-unpacking form is 20 % slower
-    o.t = t
-    o.lat = lat
-    o.lon = lon
-    o.h = h
-    o.vel_ned = vel_ned
-    o.roll = roll
-    o.pitch = pitch
-    o.heading = heading
-    o.sigma_pos_ned = sigma_pos_ned
-    o.sigma_vel_ned = sigma_vel_ned
-    o.sigma_att = sigma_att
-    o.mode = mode
-    o.vms_scale_factor = vms_scale_factor
-    o.vms_boresight_azimuth = vms_boresight_azimuth
-    o.vms_boresight_pitch = vms_boresight_pitch
-    o.sigma_vms = sigma_vms
-    o.accel_bias = accel_bias
-    o.gyro_bias = gyro_bias
-    o.wander_angle = wander_angle
-    o.accel_body = accel_body
-    o.rate_body = rate_body
-    o.innovations = innovations
-    o.__class__ = Solution
-    return o
-
-
-def _solution_builder():
-    if (tuple(f.name for f in fields(Solution)) != _SOLUTION_FIELDS
-            or hasattr(Solution, "__post_init__")):
-        return Solution
-    try:
-        _fast_solution(*range(len(_SOLUTION_FIELDS)))
-    except TypeError:  # the layouts differ after all
-        return Solution
-    return _fast_solution
-
-
-_new_solution = _solution_builder()
-
 
 class EngineUpdates:
     """Methods of Engine that deal with measurements and outputs (see engine.py for the state)."""
@@ -258,7 +196,7 @@ class EngineUpdates:
         s6 = c[6] if -1.0 <= c[6] <= 1.0 else math.copysign(1.0, c[6])
         self._rate = (gx, gy, gz)
         sen = self._sensors
-        return _new_solution(
+        return new_solution(
             t, lat, lon, nav.h, (ca * v[0] - sa * v[1], sa * v[0] + ca * v[1], v[2]),
             math.atan2(c[7], c[8]), -math.asin(s6), (math.atan2(c[3], c[0]) + alpha) % _TWO_PI,
             self._sig_pos, self._sig_vel, self._sig_att, self.mode, sen[1], sen[0], sen[2],

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from typing import Iterator
 
 from ..errors import ConfigError
-from ..types import OdometerSpeed, WheelTicks
+from ..types import OdometerSpeed, WheelTicks, new_wheel_ticks
 from .base import ParserStats
 
 CAN_FRAME = struct.Struct("=IB3x8s")  # struct can_frame: id (+flags), dlc, pad, data[8]
@@ -187,7 +187,7 @@ class WheelCanParser:
         if not self._unwrap(raw, reverse):
             return None  # first frame: only a baseline
         n = len(cfg.signals)
-        return WheelTicks(t, (2 * self._total + n) // (2 * n))  # mean over wheels, rounded
+        return new_wheel_ticks(t, (2 * self._total + n) // (2 * n))  # mean over wheels, rounded
 
     def _rolling_ok(self, rc: int) -> bool:
         last, self._last_rc = self._last_rc, rc

@@ -26,7 +26,7 @@ from ..timesync.stamper import (ArrivalStamper, DeviceStamper, Stamp, TickCounte
                                 sample_clock_config)
 from ..timesync.clock import ClockModel, SyncState
 from ..errors import SyncError
-from ..types import GnssFix, ImuSample, WheelTicks
+from ..types import GnssFix, ImuSample, WheelTicks, new_imu_sample
 
 
 class Kind(enum.Enum):
@@ -144,7 +144,7 @@ class ImuChannel(Channel):
                 if len(stamps) != 1:
                     mismatches += 1
                 if stamps and not stamps[0][1]:
-                    out.append(ImuSample(stamps[0][0], dtheta, dvel, counter))
+                    out.append(new_imu_sample(stamps[0][0], dtheta, dvel, counter))
                     origin.append(k)
             i = j
         return out, origin, mismatches

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..protocols.wheel_can import CounterMode, Kind as WheelKind, WheelCanConfig, WheelCanParser
 from ..protocols.wheel_can import load_dbc
-from ..types import OdometerSpeed, WheelTicks
+from ..types import OdometerSpeed, WheelTicks, new_wheel_ticks
 from .sensors import Channel, Kind, Sample
 
 
@@ -30,7 +30,7 @@ class WheelChannel(Channel):
     def engine_record(self, record, t: float) -> WheelTicks | OdometerSpeed:
         if isinstance(record, OdometerSpeed):
             return OdometerSpeed(t, record.speed)
-        return WheelTicks(t, record.count)
+        return new_wheel_ticks(t, record.count)
 
     @property
     def missed(self) -> int:
