@@ -114,3 +114,4 @@ def test_gate_thresholds_are_scipy_chi2_quantiles_exactly(p):
     from scipy.stats import chi2
 
     assert chi2_thresholds(p) == [0.0] + [float(chi2.ppf(p, m)) for m in range(1, 13)]
+    assert chi2_thresholds(p, 4) == chi2_thresholds(p)[:5]

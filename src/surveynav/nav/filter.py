@@ -74,10 +74,23 @@ def chi2_thresholds(probability: float, max_dim: int = 12) -> list[float]:
     """Chi-square quantiles ``[0, q(1), ..., q(max_dim)]`` for innovation gating.
 
     ``2 gammaincinv(m/2, p)`` is how ``scipy.stats.chi2.ppf`` computes them (the same floats,
-    checked in the tests), without importing ``scipy.stats`` (~0.6 s at every start-up)."""
+    checked in the tests), without importing ``scipy.stats`` (~0.6 s at every start-up); for
+    the default gate probability they are these floats, without importing ``scipy.special``
+    either (0.15-0.25 s of every ``surveynav process``)."""
+    if probability == _DEFAULT_GATE and max_dim <= len(_DEFAULT_THRESHOLDS):
+        return [0.0, *_DEFAULT_THRESHOLDS[:max_dim]]
     from scipy.special import gammaincinv
 
     return [0.0] + [float(2.0 * gammaincinv(m / 2.0, probability)) for m in range(1, max_dim + 1)]
+
+
+# chi2_thresholds(0.9999)[1:]: EngineConfig.gate_probability's default, computed as above with
+# scipy 1.17 (tests/nav/test_filter.py compares them with scipy.stats.chi2.ppf to the bit)
+_DEFAULT_GATE = 0.9999
+_DEFAULT_THRESHOLDS = (15.136705226623606, 18.420680743952584, 21.107513466160444,
+                       23.512742444991076, 25.74483195905612, 27.85634123601417,
+                       29.87750390922517, 31.827628001262585, 33.719948438964906,
+                       35.564013941952396, 37.366986437997284, 39.13440388194981)
 
 
 class ErrorStateFilter:
