@@ -154,7 +154,11 @@ class LiveFeed:
 
     # -- machinery ---------------------------------------------------------------------------
     def _queue(self, kind: Kind, record) -> None:
-        bisect.insort(self._pending[kind], record, key=_time)
+        queue = self._pending[kind]
+        if queue and queue[-1].t > record.t:
+            bisect.insort(queue, record, key=_time)
+        else:  # where insort puts it (after equal times), without its key calls: the usual case
+            queue.append(record)
         self._journal.append((kind, record))
 
     def _add_due(self, t: float) -> None:
