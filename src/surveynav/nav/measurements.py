@@ -21,7 +21,7 @@ from . import earth
 from .error_model import skew
 from .states import N_STATES, S
 
-_POS_COLS = [S.DRX, S.DRY, S.DH]
+_POS_COLS = np.array([S.DRX, S.DRY, S.DH])  # an index array (see _VMS_COLS)
 
 
 def _rot_ng(alpha: float) -> np.ndarray:
@@ -169,7 +169,9 @@ def vms(nav, speed: float, eps, rate_b, lever_b, sigma_fwd: float, sigma_nhc: fl
     return y, H, R
 
 
-_VMS_COLS = [S.DVX, S.DVY, S.DVZ, S.DTX, S.DTY, S.DTZ, S.EPS_A, S.EPS_S, S.EPS_P, S.DX, S.DY, S.DZ]
+# an index array: numpy converts a list of IntEnum members one __index__ call at a time
+_VMS_COLS = np.array([S.DVX, S.DVY, S.DVZ, S.DTX, S.DTY, S.DTZ, S.EPS_A, S.EPS_S, S.EPS_P, S.DX, S.DY,
+                      S.DZ])
 
 
 def _dwb_da(a: float, p: float) -> np.ndarray:
