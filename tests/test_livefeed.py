@@ -3,6 +3,7 @@ merged by rewinding to a checkpoint. After all of it the engine must be bit for 
 the time-ordered offline feed; a measurement behind the window is refused; a replay in the same
 order gives the same solutions."""
 
+import gc
 import random
 
 import numpy as np
@@ -14,6 +15,7 @@ from surveynav.nav.engine import Engine
 from surveynav.runner import feed_in_time_order
 from surveynav.sim.drive import simulate
 from surveynav.sim.scenario import load_scenario
+from surveynav.types import Strategy
 
 
 @pytest.fixture(scope="module")
@@ -134,3 +136,36 @@ def test_a_replay_copies_only_the_checkpoints_it_rewinds_to(data):
     assert len(copies) == len(planned.plan) <= p.rewinds
     due = (data.imu[-1].t - data.imu[0].t) / 0.1  # checkpoints the daemon copies
     assert len(copies) < 0.3 * due
+
+
+def test_the_feeds_and_the_engine_make_no_reference_cycles(data):
+    """run_engine turns the garbage collector off on this promise (surveynav.runner)."""
+    arrivals = _arrivals(data, 0.08, -0.004, random.Random(4))
+    Engine(data.engine_config())  # the first engine imports what it needs
+    was_on = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        feed_in_arrival_order(LiveFeed(Engine(data.engine_config()), 0.5), arrivals)
+        feed_in_time_order(Engine(data.engine_config(), Strategy.PREVIOUS), data.imu, data.gnss,
+                           data.wheel)
+        assert gc.collect() == 0
+    finally:
+        if was_on:
+            gc.enable()
+
+
+def test_a_checkpoint_outlives_changes_to_the_engines_restored_from_it(data):
+    """Arrays are kept as copies beside a checkpoint's pickle and copied again at each restore;
+    the frozen records are kept as they are."""
+    feed = LiveFeed(Engine(data.engine_config()), 0.5)
+    feed_in_arrival_order(feed, _arrivals(data, 0.08, 0.0, random.Random(5))[:12000])
+    cp = feed._checkpoints[-1]
+    feed._restore(cp)
+    engine = feed.engine
+    p0, sensors0, fix = engine._filter.P.copy(), list(engine._sensors), engine._last_fix
+    engine._filter.P[:] = 0.0
+    engine._sensors[0] = 1.0
+    feed._restore(cp)
+    assert np.array_equal(engine._filter.P, p0) and engine._sensors == sensors0
+    assert fix is not None and engine._last_fix is fix

@@ -7,9 +7,10 @@ Holding every IMU sample back until no slower sensor can still deliver something
 that latency on every published solution; instead :class:`LiveFeed` steps the engine on each IMU
 sample at once and, when a measurement turns out to be older than the engine's time, *rewinds*:
 
-* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine (pickled:
-  ~50 us each way, a third of ``copy.deepcopy``; the config and the history are shared) and of
-  the measurements waiting for their IMU sample, and a journal of what it was fed since;
+* every ``checkpoint_s`` of GPS time (after an IMU sample) it keeps a copy of the engine (pickled,
+  its records, enums and arrays kept beside the bytes: ~60 us each way in a replay, half of a
+  plain pickle; the config and the history are shared) and of the measurements waiting for
+  their IMU sample, and a journal of what it was fed since;
 * a measurement at time t <= the engine's time restores the newest checkpoint before t, inserts
   the measurement, and re-feeds the journal from there (checkpoints after it are taken again);
   the re-fed solutions are not returned: they were published already, as predictions;
@@ -27,12 +28,17 @@ from __future__ import annotations
 
 import bisect
 import enum
+import io
+import itertools
 import math
 import pickle
+import weakref
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-from .types import Solution
+import numpy as np
+
+from .types import GnssFix, ImuSample, InnovationStats, OdometerSpeed, Solution, WheelTicks
 
 
 class Kind(enum.IntEnum):
@@ -64,7 +70,8 @@ class FeedCounters:
 class _Checkpoint:
     t: float  # GPS s of the IMU sample just fed
     journal_len: int
-    engine: bytes  # the engine pickled (config and history by reference)
+    engine: bytes  # the engine pickled (config and history by reference), see LiveFeed._copy
+    kept: "_Kept"  # what the pickle refers to instead of holding it
     pending: tuple[list, list, list]
     history_len: int
 
@@ -126,17 +133,37 @@ class LiveFeed:
     def imu(self, sample) -> Solution | None:
         """Step the engine on one IMU sample (after ``self.t``); its Solution, None while the
         engine aligns or if it raised (counted, ``last_error``)."""
-        return self._step(sample, refeed=False)
+        t = sample.t
+        self._journal.append((_IMU, sample))
+        gnss, wheel, odo = self._pending
+        # one test per queue and sample: the usual case (nothing due yet) costs no loop
+        if (gnss and gnss[0].t <= t) or (wheel and wheel[0].t <= t) or (odo and odo[0].t <= t):
+            self._add_due(t)
+        self.t = t
+        try:
+            sol = self.engine.add_imu(sample)
+        except Exception as exc:  # one bad sample must not stop the feed (counted)
+            self.counters.engine_errors += 1
+            self.last_error = exc
+            sol = None
+        plan = self.plan
+        if (t in plan) if plan is not None else (
+                not self._checkpoints or t >= self._checkpoints[-1].t + self.checkpoint_s):
+            self._checkpoint(t)
+        return sol
 
     # -- machinery ---------------------------------------------------------------------------
     def _queue(self, kind: Kind, record) -> None:
-        bisect.insort(self._pending[kind], record, key=_time)
+        queue = self._pending[kind]
+        if queue and queue[-1].t > record.t:
+            bisect.insort(queue, record, key=_time)
+        else:  # where insort puts it (after equal times), without its key calls: the usual case
+            queue.append(record)
         self._journal.append((kind, record))
 
-    def _step(self, sample, refeed: bool):
-        t = sample.t
+    def _add_due(self, t: float) -> None:
+        """Add the queued measurements at or before ``t`` to the engine, kinds in Kind order."""
         engine = self.engine
-        self._journal.append((_IMU, sample))
         for kind, queue in enumerate(self._pending):
             if queue and queue[0].t <= t:
                 n = 1
@@ -146,23 +173,10 @@ class LiveFeed:
                 for rec in queue[:n]:
                     add(rec)
                 del queue[:n]
-        self.t = t
-        try:
-            sol = engine.add_imu(sample)
-        except Exception as exc:  # one bad sample must not stop the feed (counted)
-            self.counters.engine_errors += 1
-            self.last_error = exc
-            sol = None
-        if refeed:
-            self.counters.refed += 1
-        cps = self._checkpoints
-        if (t in self.plan) if self.plan is not None else (not cps or t >= cps[-1].t + self.checkpoint_s):
-            self._checkpoint(t)
-        return sol
 
     def _checkpoint(self, t: float) -> None:
         cps = self._checkpoints
-        cps.append(_Checkpoint(t, len(self._journal), self._copy(self.engine),
+        cps.append(_Checkpoint(t, len(self._journal), *self._copy(self.engine),
                                tuple(list(q) for q in self._pending), self._history_len()))
         # keep the newest checkpoint at or before the horizon, so that the horizon is covered
         # (a planned one may serve a measurement up to a checkpoint spacing older than that)
@@ -187,19 +201,24 @@ class LiveFeed:
         self._queue(kind, record)
         for tag, item in tail:
             if tag == _IMU:
-                self._step(item, refeed=True)
+                self.imu(item)
+                self.counters.refed += 1
             else:
                 self._queue(tag, item)
 
-    def _copy(self, engine) -> bytes:
+    def _copy(self, engine) -> tuple[bytes, "_Kept"]:
         """The engine pickled without its config (frozen) and history (only grows; cut back on
-        restore: copying it would cost O(run)), which stay shared."""
+        restore: copying it would cost O(run)), which stay shared; its records, enums and
+        arrays beside the bytes (:class:`_EnginePickler`)."""
         own = vars(engine)
         shared = {k: own.pop(k) for k in _SHARED if k in own}
+        kept = _Kept()
+        buf = io.BytesIO()
         try:
-            return pickle.dumps(engine, protocol=pickle.HIGHEST_PROTOCOL)
+            _EnginePickler(buf, kept).dump(engine)
         finally:
             own.update(shared)
+        return buf.getvalue(), kept
 
     def _restore(self, cp: _Checkpoint) -> None:
         own = vars(self.engine)
@@ -217,6 +236,55 @@ class LiveFeed:
     def _history_len(self) -> int:
         hist = getattr(self.engine, "history", None)
         return 0 if hist is None else len(hist)
+
+
+class _Kept(list):
+    """What a checkpoint keeps beside its pickle. The pickle can only name it, by ``key``: the
+    checkpoint holds the list, ``_KEPT`` finds it (weakly: a dropped checkpoint frees it)."""
+
+    __slots__ = ("key", "__weakref__")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.key = next(_kept_keys)
+        _KEPT[self.key] = self
+
+
+_KEPT: "weakref.WeakValueDictionary[int, _Kept]" = weakref.WeakValueDictionary()
+_kept_keys = itertools.count()
+
+
+def _kept(key: int, i: int):
+    return _KEPT[key][i]
+
+
+def _kept_copy(key: int, i: int):
+    return _KEPT[key][i].copy()
+
+
+class _EnginePickler(pickle.Pickler):
+    """Pickles an engine with its immutable records and its enums kept as they are (beside the
+    bytes, in ``kept``) and its arrays as copies kept there, copied again at each restore:
+    pickling them made half of a checkpoint's cost (the frozen records go through Python-level
+    ``__getstate__``/``__setstate__``, each array through ``__reduce__`` and ``frombuffer``)."""
+
+    def __init__(self, file, kept: _Kept) -> None:
+        super().__init__(file, pickle.HIGHEST_PROTOCOL)
+        self.kept = kept
+
+    def reducer_override(self, obj):
+        cls = type(obj)
+        if cls is np.ndarray and not obj.dtype.hasobject:
+            self.kept.append(obj.copy())
+            return _kept_copy, (self.kept.key, len(self.kept) - 1)
+        if cls in _RECORDS or isinstance(obj, enum.Enum):
+            self.kept.append(obj)
+            return _kept, (self.kept.key, len(self.kept) - 1)
+        return NotImplemented
+
+
+# frozen records whose fields are all immutable (numbers, tuples, enums, datetimes)
+_RECORDS = frozenset({GnssFix, ImuSample, WheelTicks, OdometerSpeed, InnovationStats, Solution})
 
 
 def planned_checkpoints(arrivals: Sequence[tuple[Kind | None, object]],

@@ -38,18 +38,27 @@ class RunResult:
 
 
 @contextlib.contextmanager
-def _collector_sees_only_new_objects():
-    """The data set (10^5-10^6 records, none in a reference cycle) out of the garbage
-    collector's full passes while the engine runs: they walked it again and again (10-20 % of
-    a long run). Left alone if the caller froze objects itself."""
-    if gc.get_freeze_count():
+def collector_paused():
+    """The garbage collector off for a block that makes no reference cycles (the engine, the
+    feeds, the replay's parsers: tests/test_livefeed.py, tests/service/test_replay_rotation.py),
+    whose objects then go to the oldest generation in one step.
+
+    Its passes during the block found nothing (5 % of a replay); the first one after it would
+    walk everything the block made (30k Solutions per 300 s, ~25 ms), so freeze + unfreeze
+    moves it all out of the young generation instead, unwalked. Left alone if the caller
+    turned the collector off itself; with objects frozen by the caller (the daemon's start-up)
+    the block's objects stay young, for unfreeze would thaw the caller's too."""
+    if not gc.isenabled():
         yield
         return
-    gc.freeze()
+    gc.disable()
     try:
         yield
     finally:
-        gc.unfreeze()
+        if not gc.get_freeze_count():
+            gc.freeze()  # every tracked object to the permanent generation, young count reset
+            gc.unfreeze()  # and from there into the oldest generation
+        gc.enable()
 
 
 def _in_windows(t: float, windows) -> bool:
@@ -95,7 +104,7 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
         wheel = (dataset.wheel or []) if use_odometer else []
         odo = (dataset.odometer or []) if use_odometer else []
     began = time.perf_counter()
-    with _collector_sees_only_new_objects():
+    with collector_paused():
         if arrivals is not None:
             solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
         else:
