@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -195,6 +196,16 @@ def _internal(folder: Path) -> list[tuple[float, float]]:
     return [(t, (x - base) / 1e6) for t, x in d]
 
 
+def _steal_ms() -> float | None:
+    """CPU time the hypervisor has taken from this (virtual) machine so far, all CPUs, ms: the
+    ``steal`` column of /proc/stat's ``cpu`` line (None where there is no such column)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _q(xs: list[float], q: float) -> float:
     return statistics.quantiles(xs, n=1000)[round(q * 1000) - 1] if len(xs) > 10 else float("nan")
 
@@ -208,7 +219,9 @@ def main() -> int:
     ap.add_argument("--no-baseline", action="store_true", help="skip the host's own figure")
     args = ap.parse_args()
     base = [] if args.no_baseline else host_baseline(args.rate)
+    steal0, wall0 = _steal_ms(), time.monotonic()
     pairs, internal, published = measure(args.duration, args.rate, not args.no_gnss, not args.no_log)
+    steal1, wall1 = _steal_ms(), time.monotonic()
     # With GNSS: samples in the first 0.15 s after a fix epoch may wait for that fix.
     res = {"sent_to_socket": [ms for _, ms in published],
            "socket_between": [ms for t, ms in published if (t % 1.0) >= 0.15 or args.no_gnss],
@@ -216,8 +229,6 @@ def main() -> int:
            "between_epochs": [ms for t, ms in pairs if (t % 1.0) >= 0.15 or args.no_gnss],
            "in_daemon": [ms for _, ms in internal],
            "in_daemon_between": [ms for t, ms in internal if (t % 1.0) >= 0.15 or args.no_gnss]}
-    import os
-
     print(f"host: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} "
           "(other processes inflate these figures)")
     print(f"latency, IMU sample sent -> solution received over ZeroMQ, {args.rate:.0f} Hz IMU, "
@@ -226,6 +237,9 @@ def main() -> int:
         print(f"  {'host baseline':<15} n={len(base):6d}  p50 {_q(base, 0.5):7.3f} ms  p99 "
               f"{_q(base, 0.99):7.3f} ms  max {max(base):7.3f} ms  (UDP echo through a trivial "
               "Python process: the host's own floor)")
+    if steal0 is not None and steal1 is not None:
+        print(f"  hypervisor steal during the run: {steal1 - steal0:.0f} ms of CPU over "
+              f"{wall1 - wall0:.0f} s (all CPUs; /proc/stat; 0 on bare metal)")
     for name, xs in res.items():
         if not xs:
             print(f"  {name:<15} no solutions received")
