@@ -99,3 +99,31 @@ def test_garbage_duplicates_and_shuffles_never_raise(drive):
     assert h["imu"].duplicate + h["imu"].late > 0
     assert sum(ch.stats.bad_frames for ch in pipe.channels.values()) > 0
     assert engine.calls
+
+
+def test_status_latency_is_read_to_published_solution():
+    """``status.latency``: from the read's host time to the solution handed on, per IMU sample,
+    collected between two status messages."""
+    import time
+
+    from surveynav.service.health import LatencyWindow
+
+    settings = load_settings(DEMO)
+    drive = simulate(load_scenario("paper"), 3, duration_s=3.0)
+    engine = FakeEngine(align_samples=0)
+    published = []
+    pipe = _pipeline(settings, engine)
+    pipe.on_solution = published.append
+    events = _events(drive, settings)
+    # every read reaches the pipeline as if it had arrived 20 ms ago
+    for _, name, raw in events:
+        pipe.on_bytes(name, raw, time.monotonic_ns() - 20_000_000)
+    got = pipe.latency.take()
+    assert published and got["n"] == len(published)
+    assert 20.0 <= got["p50_ms"] <= got["p99_ms"] <= got["max_ms"] < 1000.0
+    assert pipe.latency.take() == {"n": 0, "p50_ms": None, "p99_ms": None, "max_ms": None}
+
+    w = LatencyWindow()
+    for ms in range(1, 201):  # 1 ... 200 ms
+        w.add(ms * 1_000_000)
+    assert w.take() == {"n": 200, "p50_ms": 100.0, "p99_ms": 198.0, "max_ms": 200.0}

@@ -81,3 +81,31 @@ class ModeTracker:
         old, self.mode = self.mode, mode
         self.changes.append((time.monotonic(), old, mode))
         return old
+
+
+class LatencyWindow:
+    """How long the daemon takes from a read to the solution it yields: each IMU sample's
+    host read time to the moment its solution has been handed to the publisher, collected
+    between two status messages (``status.latency``, docs/protocol.md).
+
+    This is the daemon's own share of the latency an integrator sees; the time a datagram waits
+    in the socket before the read, and the subscriber's side, are outside it.
+    """
+
+    __slots__ = ("_ns",)
+
+    def __init__(self) -> None:
+        self._ns: list[int] = []
+
+    def add(self, ns: int) -> None:
+        self._ns.append(ns)
+
+    def take(self) -> dict:
+        """``n``, ``p50_ms``, ``p99_ms`` and ``max_ms`` since the last call (nearest-rank
+        percentiles; None without samples); then starts a new window."""
+        ns, self._ns = sorted(self._ns), []
+        n = len(ns)
+        if not n:
+            return {"n": 0, "p50_ms": None, "p99_ms": None, "max_ms": None}
+        rank = lambda q: ns[max(0, -(-n * q // 100) - 1)]  # ceil(n q / 100) - 1, in integers
+        return {"n": n, "p50_ms": rank(50) / 1e6, "p99_ms": rank(99) / 1e6, "max_ms": ns[-1] / 1e6}

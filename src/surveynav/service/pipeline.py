@@ -20,7 +20,7 @@ from typing import Callable
 from ..livefeed import Kind as FeedKind
 from ..livefeed import LiveFeed
 from ..types import GnssFix, NavMode, OdometerSpeed, PpsEdge, Solution
-from .health import SensorHealth
+from .health import LatencyWindow, SensorHealth
 from .merge import ArrivalCheck, Outcome
 from .rawlog import ChunkFlag, RawFlag, RawLog
 from .recipe import FEED_CHECKPOINT_S
@@ -64,6 +64,8 @@ class Pipeline:
         self.merge = ArrivalCheck(primary=next(n for n, c in channels.items() if c.kind is Kind.IMU))
         self.feed = LiveFeed(engine, window_s, FEED_CHECKPOINT_S)
         self.health = {n: SensorHealth(n, rates.get(n, 0.0)) for n in channels}
+        self.latency = LatencyWindow()  # read -> solution published, per IMU sample
+        self._read_ns = 0  # host monotonic ns of the read being processed
         self.last_fix: GnssFix | None = None
         self.last_solution: Solution | None = None
         self.fed = 0
@@ -95,6 +97,7 @@ class Pipeline:
                 flags: ChunkFlag) -> None:
         stamps: list[tuple[float, RawFlag]] = []
         now = time.monotonic()
+        self._read_ns = host_ns
         health = self.health[name]
         marks = getattr(channel, "time_marks", None)
         if marks:
@@ -150,6 +153,7 @@ class Pipeline:
         if sol is not None:
             self.last_solution = sol
             self.on_solution(sol)
+            self.latency.add(time.monotonic_ns() - self._read_ns)
         return True
 
     def _initialize(self, t: float) -> None:

@@ -116,6 +116,7 @@ def status_message(daemon) -> dict:
                   "rewinds": f.rewinds, "refed_imu_samples": f.refed},
         "publish": {"endpoint": daemon.publisher.bound, "sent": daemon.publisher.sent,
                     "dropped": daemon.publisher.dropped},
+        "latency": pipe.latency.take(),
         "log": _log(daemon.rawlog),
         "outputs": _outputs(daemon),
     }
