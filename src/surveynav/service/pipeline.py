@@ -65,7 +65,6 @@ class Pipeline:
         self.feed = LiveFeed(engine, window_s, FEED_CHECKPOINT_S)
         self.health = {n: SensorHealth(n, rates.get(n, 0.0)) for n in channels}
         self.latency = LatencyWindow()  # read -> solution published, per IMU sample
-        self._read_ns = 0  # host monotonic ns of the read being processed
         self.last_fix: GnssFix | None = None
         self.last_solution: Solution | None = None
         self.fed = 0
@@ -97,7 +96,6 @@ class Pipeline:
                 flags: ChunkFlag) -> None:
         stamps: list[tuple[float, RawFlag]] = []
         now = time.monotonic()
-        self._read_ns = host_ns
         health = self.health[name]
         marks = getattr(channel, "time_marks", None)
         if marks:
@@ -114,7 +112,7 @@ class Pipeline:
                 continue
             self.ever_synced = True
             outcome = self.merge.push(name, t)
-            if outcome is Outcome.ACCEPTED and not self._feed(channel.sample(rec, t)):
+            if outcome is Outcome.ACCEPTED and not self._feed(channel.sample(rec, t), host_ns):
                 self.merge.refused()
                 outcome = Outcome.LATE
             if outcome is Outcome.LATE:
@@ -131,8 +129,9 @@ class Pipeline:
             self.rawlog.write_raw(name, host_ns, stamps, raw, flags)
 
     # -- output ------------------------------------------------------------------------------
-    def _feed(self, sample: Sample) -> bool:
-        """Into the live feed; False if a measurement is behind the window (late)."""
+    def _feed(self, sample: Sample, read_ns: int) -> bool:
+        """Into the live feed; False if a measurement is behind the window (late). ``read_ns``:
+        host monotonic ns of the read that brought the sample (for ``status.latency``)."""
         if sample.kind is Kind.GNSS:
             self.last_fix = sample.record
             return self.feed.measurement(FeedKind.GNSS, sample.record)
@@ -153,7 +152,7 @@ class Pipeline:
         if sol is not None:
             self.last_solution = sol
             self.on_solution(sol)
-            self.latency.add(time.monotonic_ns() - self._read_ns)
+            self.latency.add(time.monotonic_ns() - read_ns)
         return True
 
     def _initialize(self, t: float) -> None:
