@@ -4,15 +4,19 @@ A `surveynav run` process is fed in real time by a LiveFeeder (the paper drive a
 Chapter 10 packets on UDP, DGPS NMEA at 1 Hz on a pty; with --no-gnss the IMU alone, started
 from a given initial state, navigating free-inertial). Prints p50, p99 and max of:
 
-* ``sent_to_socket`` -- the issue's figure: from the sample's send (CLOCK_MONOTONIC in the
-  feeder) to the moment the daemon put its solution on the ZeroMQ socket (the wall-clock time
-  the daemon logged with the published body, less wall-minus-monotonic read on the same host).
-  Target: p99 <= 5 ms.
+* ``sent_to_socket`` -- the issue's figure: from the sample's send in the feeder to the moment
+  the daemon put its solution on the ZeroMQ socket (the wall-clock time the daemon logged with
+  the published body, less the send's wall-clock time, taken as it was sent). Target: p99 <= 5 ms.
 * ``all`` -- end to end: a subscriber in a third process takes every published solution; its
   receive time minus the send time (both CLOCK_MONOTONIC, shared by all processes). This adds
   the subscriber's own wake-up, which on a 2-CPU host competes with the feeder and the daemon.
 
     .venv/bin/python benchmarks/bench_latency.py [--duration 30] [--rate 200] [--no-gnss]
+                                                 [--fifo PRIO]
+
+``--fifo 20`` runs the daemon under SCHED_FIFO, as ``CPUSchedulingPolicy=fifo`` does in the
+systemd unit (docs/service.md): the daemon then preempts the feeder and the subscriber, which on a
+2-CPU host otherwise take its CPU at the moment a sample arrives.
 
 With GNSS, a fix reaches the daemon ~50 ms after its epoch (NMEA latency); the daemon does not
 hold IMU samples back for it but rewinds the engine when it comes (surveynav.livefeed), which
@@ -103,6 +107,20 @@ def host_baseline(rate_hz: float, seconds: float = 10.0) -> list[float]:
     return out
 
 
+def host_stalls(seconds: float = 5.0, gap_s: float = 0.001) -> list[float]:
+    """Gaps longer than ``gap_s`` in a thread that does nothing but read the clock, ms: the time
+    the host took the CPU away from a runnable thread (other processes, or the hypervisor; on an
+    idle bare-metal machine there are none over 1 ms). Like cyclictest, without the sleep."""
+    gaps, last = [], time.perf_counter()
+    end = last + seconds
+    while last < end:
+        now = time.perf_counter()
+        if now - last > gap_s:
+            gaps.append((now - last) * 1e3)
+        last = now
+    return gaps
+
+
 def _drive(rate_hz: float, offset_s: float, seconds: float):
     from surveynav.sim.drive import simulate
     from surveynav.sim.scenario import load_scenario
@@ -116,7 +134,8 @@ def _drive(rate_hz: float, offset_s: float, seconds: float):
     return d
 
 
-def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True) -> list:
+def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True,
+            fifo: int = 0) -> list:
     from surveynav.protocols.ch10_1553 import load_ins_map
     from surveynav.service.feeder import LiveFeeder, bench_config, initial_section
     from surveynav.sim.standin_serial import PtyStandin
@@ -130,9 +149,11 @@ def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True) -> 
             initial="" if gnss else initial_section(drive))
         pty = PtyStandin((), link=link).start() if gnss else None
         run_s = duration_s + align_s + 4
-        proc = subprocess.Popen([sys.executable, "-m", "surveynav.cli", "run", "--config", config,
+        prefix = ["chrt", "--fifo", str(fifo)] if fifo else []
+        proc = subprocess.Popen([*prefix, sys.executable, "-m", "surveynav.cli", "run", "--config", config,
                                  "--duration", str(run_s + 2), "--log-level", "WARNING"])
         sent: dict[float, int] = {}
+        sent_wall: dict[float, int] = {}
         # The subscriber runs in its own process, so that neither it nor the feeder's thread
         # competes with the other for a GIL; CLOCK_MONOTONIC is the same for every process.
         received = Path(tmp) / "received.txt"
@@ -140,7 +161,7 @@ def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True) -> 
         time.sleep(3.0)  # the daemon binds its sockets, the subscriber joins
         feeder = LiveFeeder(drive, load_ins_map(mmap), ("127.0.0.1", udp), rate_hz=rate_hz,
                             nmea_write=pty.write if pty else None,
-                            on_sent=lambda t, ns: sent.__setitem__(round(t, 4), ns)).start()
+                            on_sent=lambda t, ns: _note_sent(sent, sent_wall, t, ns)).start()
         time.sleep(run_s)
         feeder.stop()
         time.sleep(0.5)
@@ -152,26 +173,33 @@ def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True) -> 
         if pty:
             pty.close()
         internal = _internal(Path(tmp)) if log else []
-        published = _published(Path(tmp), sent) if log else []
+        published = _published(Path(tmp), sent_wall) if log else []
     pairs = [(t, (ns - sent[round(t, 4)]) / 1e6) for t, ns in got if round(t, 4) in sent]
     return pairs, internal, published
 
 
-def _published(folder: Path, sent: dict[float, int]) -> list[tuple[float, float]]:
-    """A sample's send (the feeder, CLOCK_MONOTONIC) to its solution's publication on the
-    ZeroMQ socket (the daemon logs the body it published with the wall-clock time of that
-    moment; wall minus monotonic is read here, on the same host), ms: the issue's 'arrival to
-    solution on the socket', plus the ~20 us of the loopback datagram."""
+def _note_sent(sent: dict, sent_wall: dict, t: float, mono_ns: int) -> None:
+    """A sample's send at CLOCK_MONOTONIC ``mono_ns``, also as wall-clock ns: converted with the
+    wall-minus-monotonic offset read at this moment, so that a slew of the wall clock over the run
+    (NTP) does not enter the figure."""
+    key = round(t, 4)
+    sent[key] = mono_ns
+    sent_wall[key] = mono_ns + min(time.time_ns() - time.monotonic_ns() for _ in range(2))
+
+
+def _published(folder: Path, sent_wall: dict[float, int]) -> list[tuple[float, float]]:
+    """A sample's send (the feeder, as wall-clock ns) to its solution's publication on the ZeroMQ
+    socket (the daemon logs the body it published with the wall-clock time of that moment), ms:
+    the issue's 'arrival to solution on the socket', plus the ~20 us of the loopback datagram."""
     from surveynav.service.rawlog import read_messages
 
-    offset = min((time.time_ns() - time.monotonic_ns()) for _ in range(5))
     (log,) = list(folder.glob("runs/*.mcap"))
     out = []
     for topic, _enc, data, log_time in read_messages(log):
         if topic == "solution":
             t = round(json.loads(data)["t_gps_s"], 4)
-            if t in sent:
-                out.append((t, (log_time - offset - sent[t]) / 1e6))
+            if t in sent_wall:
+                out.append((t, (log_time - sent_wall[t]) / 1e6))
     return out
 
 
@@ -217,10 +245,15 @@ def main() -> int:
     ap.add_argument("--no-gnss", action="store_true", help="IMU only")
     ap.add_argument("--no-log", action="store_true", help="daemon without its MCAP log")
     ap.add_argument("--no-baseline", action="store_true", help="skip the host's own figure")
+    ap.add_argument("--fifo", type=int, default=0, metavar="PRIO",
+                    help="run the daemon under SCHED_FIFO at this priority (1-99; as with the "
+                         "unit's CPUSchedulingPolicy=fifo); needs root or CAP_SYS_NICE")
     args = ap.parse_args()
     base = [] if args.no_baseline else host_baseline(args.rate)
+    stalls = [] if args.no_baseline else host_stalls()
     steal0, wall0 = _steal_ms(), time.monotonic()
-    pairs, internal, published = measure(args.duration, args.rate, not args.no_gnss, not args.no_log)
+    pairs, internal, published = measure(args.duration, args.rate, not args.no_gnss, not args.no_log,
+                                        args.fifo)
     steal1, wall1 = _steal_ms(), time.monotonic()
     # With GNSS: samples in the first 0.15 s after a fix epoch may wait for that fix.
     res = {"sent_to_socket": [ms for _, ms in published],
@@ -237,6 +270,10 @@ def main() -> int:
         print(f"  {'host baseline':<15} n={len(base):6d}  p50 {_q(base, 0.5):7.3f} ms  p99 "
               f"{_q(base, 0.99):7.3f} ms  max {max(base):7.3f} ms  (UDP echo through a trivial "
               "Python process: the host's own floor)")
+    if not args.no_baseline:
+        print(f"  {'host stalls':<15} a busy thread lost {sum(stalls) / 50.0:.1f} % of 5 s in "
+              f"{len(stalls)} gaps > 1 ms, longest {max(stalls, default=0.0):.1f} ms (an idle bare-metal "
+              "host shows few or none)")
     if steal0 is not None and steal1 is not None:
         print(f"  hypervisor steal during the run: {steal1 - steal0:.0f} ms of CPU over "
               f"{wall1 - wall0:.0f} s (all CPUs; /proc/stat; 0 on bare metal)")

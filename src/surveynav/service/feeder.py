@@ -95,13 +95,17 @@ class LiveFeeder:
                 when = c10.GPS_EPOCH + _dt.timedelta(seconds=next_second)
                 packets += encode_time_packet(when, round((next_second - t0) * rtc_hz), sequence=i)
                 next_second += 1
+            datagram = encode_udp(packets, i)
+            # Taken before the send: a receiver of higher priority (SCHED_FIFO) runs the moment
+            # the datagram lands, before this thread returns from sendto.
+            sent_ns = time.monotonic_ns()
             try:
-                self._sock.sendto(encode_udp(packets, i), self.addr)
+                self._sock.sendto(datagram, self.addr)
             except OSError:
                 continue
             self.sent += 1
             if self.on_sent is not None:
-                self.on_sent(s.t, time.monotonic_ns())
+                self.on_sent(s.t, sent_ns)
 
     def _gnss(self, start: float) -> None:
         t0 = self.drive.imu[0].t
