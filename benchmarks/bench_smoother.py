@@ -48,6 +48,8 @@ import time
 import numpy as np
 
 from surveynav.dataset import dataset_from_drive
+from surveynav.nav.earth import ned_offset
+from surveynav.nav.engine_config import EngineConfig
 from surveynav.nav.smoother import SmootherMethod
 from surveynav.outputs import postprocess as pp
 from surveynav.sim.drive import simulate
@@ -77,7 +79,7 @@ def matched_vms_overrides(drive) -> tuple:
     T a speed error of that sigma / sqrt(rate_hz * T); the count quantization (pulse q, the two
     ends' floors independent) adds q / sqrt(6) / T."""
     spec = drive.scenario.vms
-    cfg_interval = 0.2  # s, EngineConfig.vms_update_interval_s (default)
+    cfg_interval = EngineConfig().vms_update_interval_s  # s, the engine's speed interval
     ticks = drive.wheel
     dist = (ticks[-1].count - ticks[0].count) * spec.wheel_circumference_m / spec.pulses_per_rev
     moving_s = sum(1 for a, b in zip(ticks, ticks[1:]) if b.count != a.count) / spec.rate_hz
@@ -155,15 +157,14 @@ def window_geometry(drive, offset: float, windows) -> list[tuple[float, float, f
     error in the middle: only the two-sided estimate of the error states is left to the smoother."""
     tr = drive.truth
     t0 = drive.imu[0].t
-    n = (tr.lat - tr.lat[0]) * 6378137.0
-    e = (tr.lon - tr.lon[0]) * 6378137.0 * math.cos(float(tr.lat[0]))
     out = []
     for a, b in windows:
         i = np.flatnonzero((tr.t >= t0 + offset + a) & (tr.t <= t0 + offset + b))
         if i.size < 2:
             continue
-        r = np.hypot(n[i] - n[i[0]], e[i] - e[i[0]])
-        out.append((float(np.sum(np.hypot(np.diff(n[i]), np.diff(e[i])))), float(r.max()), float(r[-1])))
+        ne = ned_offset(tr.lat[i[0]], tr.lon[i[0]], tr.h[i[0]], tr.lat[i], tr.lon[i], tr.h[i])[:, :2]
+        r = np.hypot(ne[:, 0], ne[:, 1])
+        out.append((float(np.sum(np.hypot(*np.diff(ne, axis=0).T))), float(r.max()), float(r[-1])))
     return out
 
 
