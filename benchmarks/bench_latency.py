@@ -22,9 +22,14 @@ With GNSS, a fix reaches the daemon ~50 ms after its epoch (NMEA latency); the d
 hold IMU samples back for it but rewinds the engine when it comes (surveynav.livefeed), which
 costs the next sample ~2 ms: the figures are printed with and without the samples in the first
 0.15 s after an epoch (``between_epochs``).
+``socket_on_time`` keeps the samples the feeder sent less than 1 ms late, i.e. not in a burst of
+catch-up sends after a stall of the feeder (which queue in the daemon behind each other).
 ``in_daemon`` is the part spent inside the daemon, from its read of the datagram to the
 publication of the solution (from the MCAP log); the rest is the host's scheduling of three
-processes (feeder, daemon, subscriber) and the sockets. ``host baseline`` is measured first: a
+processes (feeder, daemon, subscriber) and the sockets. ``feeder wake-up`` is measured during the
+run: how late the feeder's sending thread woke for each sample behind its due time (catch-up after
+a stall included), the same host delay the daemon meets when a datagram wakes it, but outside
+every figure above (each starts at the send). ``host baseline`` is measured first: a
 UDP round trip through a Python process doing ~0.2 ms of work per message at the same rate, the
 floor this host's scheduler puts under any figure here (a busy or virtualized host shows it).
 """
@@ -175,7 +180,20 @@ def measure(duration_s: float, rate_hz: float, gnss: bool, log: bool = True,
         internal = _internal(Path(tmp)) if log else []
         published = _published(Path(tmp), sent_wall) if log else []
     pairs = [(t, (ns - sent[round(t, 4)]) / 1e6) for t, ns in got if round(t, 4) in sent]
-    return pairs, internal, published
+    return pairs, internal, published, feeder_lateness(sent)
+
+
+def feeder_lateness(sent: dict[float, int]) -> dict[float, float]:
+    """How late the feeder's IMU thread woke for each send, ms, relative to its earliest send:
+    the feeder sleeps until each sample's due time (start + sample time), so its send time minus
+    the sample time is constant but for the host's delay in waking a sleeping thread. Measured
+    during the run, by a thread that the figures do not include (each latency starts at the send),
+    it is the host's share that the daemon meets too, each time a datagram wakes it."""
+    if not sent:
+        return {}
+    lag = {t: ns - t * 1e9 for t, ns in sent.items()}
+    floor = min(lag.values())
+    return {t: (x - floor) / 1e6 for t, x in lag.items()}
 
 
 def _note_sent(sent: dict, sent_wall: dict, t: float, mono_ns: int) -> None:
@@ -252,12 +270,13 @@ def main() -> int:
     base = [] if args.no_baseline else host_baseline(args.rate)
     stalls = [] if args.no_baseline else host_stalls()
     steal0, wall0 = _steal_ms(), time.monotonic()
-    pairs, internal, published = measure(args.duration, args.rate, not args.no_gnss, not args.no_log,
-                                        args.fifo)
+    pairs, internal, published, lateness = measure(args.duration, args.rate, not args.no_gnss,
+                                                   not args.no_log, args.fifo)
     steal1, wall1 = _steal_ms(), time.monotonic()
     # With GNSS: samples in the first 0.15 s after a fix epoch may wait for that fix.
     res = {"sent_to_socket": [ms for _, ms in published],
            "socket_between": [ms for t, ms in published if (t % 1.0) >= 0.15 or args.no_gnss],
+           "socket_on_time": [ms for t, ms in published if lateness.get(t, 0.0) < 1.0],
            "all": [ms for _, ms in pairs],
            "between_epochs": [ms for t, ms in pairs if (t % 1.0) >= 0.15 or args.no_gnss],
            "in_daemon": [ms for _, ms in internal],
@@ -274,6 +293,11 @@ def main() -> int:
         print(f"  {'host stalls':<15} a busy thread lost {sum(stalls) / 50.0:.1f} % of 5 s in "
               f"{len(stalls)} gaps > 1 ms, longest {max(stalls, default=0.0):.1f} ms (an idle bare-metal "
               "host shows few or none)")
+    if lateness:
+        late = list(lateness.values())
+        print(f"  {'feeder wake-up':<15} n={len(late):6d}  p50 {_q(late, 0.5):7.3f} ms  p99 "
+              f"{_q(late, 0.99):7.3f} ms  max {max(late):7.3f} ms  (how late the feeder's "
+              "thread woke for each send, during the run: the host's own share)")
     if steal0 is not None and steal1 is not None:
         print(f"  hypervisor steal during the run: {steal1 - steal0:.0f} ms of CPU over "
               f"{wall1 - wall0:.0f} s (all CPUs; /proc/stat; 0 on bare metal)")
