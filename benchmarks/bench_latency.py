@@ -14,8 +14,8 @@ from a given initial state, navigating free-inertial). Prints p50, p99 and max o
     .venv/bin/python benchmarks/bench_latency.py [--duration 30] [--rate 200] [--no-gnss]
                                                  [--fifo PRIO]
 
-``--fifo 20`` runs the daemon under SCHED_FIFO, as ``CPUSchedulingPolicy=fifo`` does in the
-systemd unit (docs/service.md): the daemon then preempts the feeder and the subscriber, which on a
+``--fifo 20`` runs the daemon under SCHED_FIFO, as ``CPUSchedulingPolicy=fifo`` in a drop-in
+for the systemd unit would (docs/service.md; the shipped unit does not ask for it): the daemon then preempts the feeder and the subscriber, which on a
 2-CPU host otherwise take its CPU at the moment a sample arrives.
 
 With GNSS, a fix reaches the daemon ~50 ms after its epoch (NMEA latency); the daemon does not
@@ -112,10 +112,13 @@ def host_baseline(rate_hz: float, seconds: float = 10.0) -> list[float]:
     return out
 
 
-def host_stalls(seconds: float = 5.0, gap_s: float = 0.001) -> list[float]:
+STALL_PROBE_S = 5.0  # s, length of the host stall probe
+
+
+def host_stalls(seconds: float = STALL_PROBE_S, gap_s: float = 0.001) -> list[float]:
     """Gaps longer than ``gap_s`` in a thread that does nothing but read the clock, ms: the time
-    the host took the CPU away from a runnable thread (other processes, or the hypervisor; on an
-    idle bare-metal machine there are none over 1 ms). Like cyclictest, without the sleep."""
+    the host took the CPU away from a runnable thread (other processes, or the hypervisor; an
+    idle bare-metal machine shows few or none over 1 ms). Like cyclictest, without the sleep."""
     gaps, last = [], time.perf_counter()
     end = last + seconds
     while last < end:
@@ -290,7 +293,8 @@ def main() -> int:
               f"{_q(base, 0.99):7.3f} ms  max {max(base):7.3f} ms  (UDP echo through a trivial "
               "Python process: the host's own floor)")
     if not args.no_baseline:
-        print(f"  {'host stalls':<15} a busy thread lost {sum(stalls) / 50.0:.1f} % of 5 s in "
+        print(f"  {'host stalls':<15} a busy thread lost {sum(stalls) / (10.0 * STALL_PROBE_S):.1f} "
+              f"% of {STALL_PROBE_S:.0f} s in "
               f"{len(stalls)} gaps > 1 ms, longest {max(stalls, default=0.0):.1f} ms (an idle bare-metal "
               "host shows few or none)")
     if lateness:

@@ -63,13 +63,13 @@ KEYS = ("outage_max_drift_m", "outage_max_chord_departure_m", "outage_max_error_
 LABELS = ("drift", "chord", "growth", "max err", "vert rms")
 MODEL = "model_drift_m"  # the covariances' prediction (sigma_drift below)
 TARGETS = KEYS[:3]  # the drift figures, to which the issue's 1/3 applies
+MATCHED_VMS = "white, R not inflated, VMS R of the encoder (all matched)"  # + matched_vms_overrides
 DGPS_CASES = {  # label: (white DGPS errors, engine overrides)
     "as simulated": (False, ()),
     "white": (True, ()),
     "white, R not inflated (matched)": (True, (("gnss_pos_correlation_s", 0.0),)),
-    "white, R not inflated, VMS R of the encoder (all matched)": (True, (("gnss_pos_correlation_s", 0.0),)),
+    MATCHED_VMS: (True, (("gnss_pos_correlation_s", 0.0),)),
 }
-MATCHED_VMS = "white, R not inflated, VMS R of the encoder (all matched)"
 
 
 def matched_vms_overrides(drive) -> tuple:
