@@ -75,6 +75,21 @@ def test_log_directory_agrees_with_tmpfiles():
     assert ["d", logs, "0750", "surveynav", "surveynav", "-"] in entries
 
 
+def test_log_directory_of_the_example_and_the_default_is_the_units(tmp_path):
+    """The MCAP logs go where the unit lets the daemon write them and tmpfiles creates them."""
+    from surveynav.settings import load_settings
+
+    logs = Path("/var/log/" + _one(parse_unit(UNIT)["Service"], "LogsDirectory"))
+    assert load_settings(ROOT / "config" / "vehicle.example.toml").log.directory == logs
+    text = (ROOT / "config" / "vehicle.example.toml").read_text()
+    start = text.index("[log]")
+    end = text.index("\n[", start + 1)
+    no_dir = text[:start] + "[log]\n" + text[end:]
+    path = tmp_path / "vehicle.toml"
+    path.write_text(no_dir.replace('"../drivers/', '"' + str(ROOT / "drivers") + '/'))
+    assert load_settings(path).log.directory == logs
+
+
 def _tool(name: str) -> str:
     path = shutil.which(name)
     if path is None:

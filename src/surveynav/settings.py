@@ -269,7 +269,7 @@ def _publish(s: TomlSection) -> PublishSettings:
 
 
 def _log(s: TomlSection) -> LogSection:
-    out = LogSection(s.bool("enabled", True), _path(s, s.str("directory", "/var/lib/surveynav")),
+    out = LogSection(s.bool("enabled", True), _path(s, s.str("directory", "/var/log/surveynav")),
                      s.float("rotate_mb", 1000.0, positive=True), s.float("rotate_min", 60.0, positive=True),
                      s.float("chunk_kb", 256.0, positive=True, max=16384.0),
                      s.float("flush_s", 1.0, positive=True, max=10.0))

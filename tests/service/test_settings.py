@@ -92,17 +92,35 @@ def test_example_filter_values_are_the_engine_defaults():
                                                for a, b in zip(given, flat)), (key, value, default)
 
 
-def test_example_installed_as_the_readme_says_loads(tmp_path):
-    """README's install: drivers/ files into /etc/surveynav/drivers, the example with its
-    ../drivers/ paths rewritten to drivers/; relative paths resolve against the config's folder."""
+def _install_lines(doc: Path) -> tuple[str, str]:
+    """The doc's command that copies drivers/ into /etc/surveynav/drivers, and the one that
+    installs the example config as /etc/surveynav/vehicle.toml."""
+    lines = doc.read_text().splitlines()
+    copy = [x for x in lines if "drivers/*.dbc" in x and "/etc/surveynav/drivers" in x]
+    config = [x for x in lines if "vehicle.example.toml" in x and "/etc/surveynav/vehicle.toml" in x]
+    assert len(copy) == 1 and len(config) == 1, (doc, copy, config)
+    return copy[0], config[0]
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/service.md"])
+def test_example_installed_as_the_docs_say_loads(tmp_path, doc):
+    """The install in README and docs/service.md: drivers/ files into /etc/surveynav/drivers, the
+    example through the doc's own sed command (its ../drivers/ paths rewritten to drivers/);
+    relative paths resolve against the config's folder."""
+    import shlex
     import shutil
 
+    copy, config = _install_lines(ROOT / doc)
+    assert "*.toml" in copy
     etc = tmp_path / "etc" / "surveynav"
     (etc / "drivers").mkdir(parents=True)
     for pattern in ("*.toml", "*.dbc"):
         for f in (ROOT / "drivers").glob(pattern):
             shutil.copy(f, etc / "drivers")
-    (etc / "vehicle.toml").write_text(EXAMPLE.read_text().replace('"../drivers/', '"drivers/'))
+    sed = shlex.split(config.split("|")[0])
+    assert sed[0] == "sed" and sed[-1] == "config/vehicle.example.toml", config
+    rewritten = subprocess.run(sed, cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    (etc / "vehicle.toml").write_text(rewritten)
     load_settings(etc / "vehicle.toml")
     (etc / "drivers" / "wheel-encoder.dbc").unlink()
     with pytest.raises(ConfigError) as exc:
