@@ -78,13 +78,16 @@ def test_protocol_requests_over_tcp():
         s.sendall(b"?POLL;\n")
         poll = _lines(s, 1)[0]
         assert poll["class"] == "POLL" and poll["tpv"][0]["mode"] == 3 and poll["sky"][0]["hdop"] == 0.9
+        gst = poll["gst"][0]  # the filter's 1-sigma north, east, down (make_solution: 0.5, 0.4, 0.9)
+        assert (gst["lat"], gst["lon"], gst["alt"]) == (0.5, 0.4, 0.9)
+        assert gst["rms"] == pytest.approx((0.5**2 + 0.4**2 + 0.9**2) ** 0.5, abs=1e-3)
         s.sendall(b"?FOO;\n")
         assert _lines(s, 1)[0]["class"] == "ERROR"
         s.sendall(b'?WATCH={"enable":true,"json":true};\n')
         msgs = _lines(s, 8)
         assert [m["class"] for m in msgs[:2]] == ["DEVICES", "WATCH"]
         classes = {m["class"] for m in msgs[2:]}
-        assert {"TPV", "ATT"} <= classes
+        assert {"TPV", "ATT", "GST"} <= classes
 
 
 def test_gpsdclient_reads_tpv():

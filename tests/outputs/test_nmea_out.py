@@ -18,7 +18,7 @@ import pytest
 from pynmeagps import NMEAReader
 
 from surveynav.outputs.nmea_out import FdSink, NmeaConfig, NmeaOutput, solution_sentences
-from surveynav.types import NavMode
+from surveynav.types import FixQuality, NavMode
 
 from .conftest import T0, LiveOutput, make_fix, make_solution
 
@@ -102,6 +102,14 @@ def test_dead_reckoning_is_quality_6_and_mode_e():
     assert msgs["GGA"].quality == 6
     assert msgs["RMC"].posMode == "E" and msgs["VTG"].posMode == "E"
     assert solution_sentences(make_solution(T0, NavMode.ALIGNING), None) == []
+
+
+def test_mode_indicator_follows_the_receivers_quality():
+    """RMC/VTG mode: D for DGPS, P (precise) for a receiver's quality 3 (PPS), A for plain GPS."""
+    for quality, mode in ((FixQuality.DGPS, "D"), (FixQuality.PPS, "P"), (FixQuality.GPS, "A")):
+        msgs = {m.msgID: m for m in map(_parse, solution_sentences(make_solution(T0),
+                                                                   make_fix(T0, quality)))}
+        assert msgs["RMC"].posMode == mode and msgs["VTG"].posMode == mode, quality
 
 
 def test_tcp_clients_get_5_hz():

@@ -11,7 +11,7 @@ import enum
 import math
 
 from ..types import GnssFix, NavMode, Solution
-from .gpstime import iso_utc
+from .gpstime import LEAP_SECONDS, iso_utc
 from .live_common import accuracy, differential, is_dead_reckoning, track_deg
 
 # cgps warns unless "release" names the gpsd release it was built against; we speak 3.22's
@@ -69,13 +69,14 @@ def _r(value: float, digits: int) -> float:
 
 
 def tpv(sol: Solution, fix: GnssFix | None, *, device: str, geoid_sep_m: float | None,
-        week: int = 0) -> dict:
+        week: int = 0, leap_seconds: int = LEAP_SECONDS) -> dict:
     """``TPV`` of one solution; ``mode`` 1 (no position) while the filter aligns.
 
     ``geoid_sep_m`` None (unknown): ``altMSL`` and ``geoidSep`` are left out (both are optional in
     gpsd_json(5)) rather than sent as the ellipsoidal height and 0.
     """
-    msg: dict = {"class": "TPV", "device": device, "time": iso_utc(sol.t, week=week)}
+    msg: dict = {"class": "TPV", "device": device,
+                 "time": iso_utc(sol.t, week=week, leap_seconds=leap_seconds)}
     if sol.mode is NavMode.ALIGNING:
         msg.update(mode=int(GpsdMode.NO_FIX), status=int(GpsdStatus.UNKNOWN))
         return msg
@@ -102,16 +103,18 @@ def tpv(sol: Solution, fix: GnssFix | None, *, device: str, geoid_sep_m: float |
     return msg
 
 
-def att(sol: Solution, *, device: str, week: int = 0) -> dict:
+def att(sol: Solution, *, device: str, week: int = 0, leap_seconds: int = LEAP_SECONDS) -> dict:
     """``ATT``: roll, pitch, heading (deg true) of the vehicle body."""
-    return {"class": "ATT", "device": device, "time": iso_utc(sol.t, week=week),
+    return {"class": "ATT", "device": device,
+            "time": iso_utc(sol.t, week=week, leap_seconds=leap_seconds),
             "heading": _r(math.degrees(sol.heading) % 360.0, 4),
             "pitch": _r(math.degrees(sol.pitch), 4), "roll": _r(math.degrees(sol.roll), 4)}
 
 
-def sky(fix: GnssFix, *, device: str, week: int = 0) -> dict:
+def sky(fix: GnssFix, *, device: str, week: int = 0, leap_seconds: int = LEAP_SECONDS) -> dict:
     """``SKY`` with the DOPs and satellite count the receiver reported."""
-    msg: dict = {"class": "SKY", "device": device, "time": iso_utc(fix.t, week=week)}
+    msg: dict = {"class": "SKY", "device": device,
+                 "time": iso_utc(fix.t, week=week, leap_seconds=leap_seconds)}
     for key in ("hdop", "vdop", "pdop"):
         value = getattr(fix, key)
         if value is not None:
@@ -123,10 +126,12 @@ def sky(fix: GnssFix, *, device: str, week: int = 0) -> dict:
     return msg
 
 
-def gst(sol: Solution, *, device: str, week: int = 0) -> dict:
-    """``GST``: 1-sigma position errors of the fused solution (m)."""
+def gst(sol: Solution, *, device: str, week: int = 0, leap_seconds: int = LEAP_SECONDS) -> dict:
+    """``GST``: 1-sigma position errors of the fused solution (m): ``lat``/``lon``/``alt`` are the
+    north, east and vertical sigmas, ``rms`` their root sum of squares (as our NMEA GST)."""
     sn, se, sd = sol.sigma_pos_ned
-    return {"class": "GST", "device": device, "time": iso_utc(sol.t, week=week),
+    return {"class": "GST", "device": device,
+            "time": iso_utc(sol.t, week=week, leap_seconds=leap_seconds),
             "rms": _r(math.sqrt(sn**2 + se**2 + sd**2), 3), "lat": _r(sn, 3),
             "lon": _r(se, 3), "alt": _r(sd, 3)}
 

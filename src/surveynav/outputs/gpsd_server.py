@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from ..config import TomlSection
 from ..types import GnssFix, NavMode, Solution
 from . import gpsd_json
-from .gpstime import iso_utc
+from .gpstime import LEAP_SECONDS, iso_utc
 from .live_common import GeoidSeparation, RateGate, is_finite
 
 log = logging.getLogger(__name__)
@@ -49,6 +49,9 @@ class GpsdConfig:
     # m, used for altMSL until the receiver reports its own; None: unknown (no altMSL sent)
     geoid_separation_m: float | None = None
     gps_week: int = 0  # GPS week for data stamped in seconds of the week (replays)
+    # s, GPS - UTC for the times clients see; not a key of [outputs.gpsd]: the daemon sets it
+    # from [gnss] leap_seconds, so that input and output agree on UTC
+    leap_seconds: int = LEAP_SECONDS
 
     @classmethod
     def from_toml(cls, section: TomlSection) -> "GpsdConfig":
@@ -101,6 +104,7 @@ class _Latest:
     tpv: dict | None = None
     att: dict | None = None
     sky: dict | None = None
+    gst: dict | None = None
     fix_t: float | None = None
     nmea: list[bytes] = field(default_factory=list)
 
@@ -152,23 +156,24 @@ class GpsdServer:
         cfg = self.config
         sep = self._geoid.update(fix)
         latest = self._latest
-        latest.tpv = gpsd_json.tpv(solution, fix, device=cfg.device, geoid_sep_m=sep,
-                                   week=cfg.gps_week)
-        latest.att = None if solution.mode is NavMode.ALIGNING else gpsd_json.att(
-            solution, device=cfg.device, week=cfg.gps_week)
+        when = {"week": cfg.gps_week, "leap_seconds": cfg.leap_seconds}
+        latest.tpv = gpsd_json.tpv(solution, fix, device=cfg.device, geoid_sep_m=sep, **when)
+        aligning = solution.mode is NavMode.ALIGNING
+        latest.att = None if aligning else gpsd_json.att(solution, device=cfg.device, **when)
+        latest.gst = None if aligning else gpsd_json.gst(solution, device=cfg.device, **when)
         new_fix = fix is not None and fix.t != latest.fix_t
         if new_fix:
-            latest.sky = gpsd_json.sky(fix, device=cfg.device, week=cfg.gps_week)
+            latest.sky = gpsd_json.sky(fix, device=cfg.device, **when)
             latest.fix_t = fix.t
         if self._activated is None:
-            self._activated = iso_utc(solution.t, week=cfg.gps_week)
+            self._activated = iso_utc(solution.t, **when)
         if self._nmea_sentences is not None and any(c.nmea for c in self._clients):
             latest.nmea = list(self._nmea_sentences(solution, fix))
         for client in list(self._clients):
             if not client.watch:
                 continue
             if client.json:
-                for msg in (latest.tpv, latest.att, latest.sky if new_fix else None):
+                for msg in (latest.tpv, latest.att, latest.gst, latest.sky if new_fix else None):
                     if msg is not None:
                         client.send(msg, self.stats)
             if client.nmea:
@@ -243,6 +248,7 @@ class GpsdServer:
         time = latest.tpv["time"] if latest.tpv else None
         msg: dict = {"class": "POLL", "active": 1 if latest.tpv else 0,
                      "tpv": [latest.tpv] if latest.tpv else [],
+                     "gst": [latest.gst] if latest.gst else [],
                      "sky": [latest.sky] if latest.sky else []}
         if time is not None:
             msg["time"] = time

@@ -52,6 +52,9 @@ class NmeaConfig:
     # m, GGA field 11 until the receiver reports its own; None: unknown (see solution_sentences)
     geoid_separation_m: float | None = None
     gps_week: int = 0  # GPS week for data stamped in seconds of the week (replays)
+    # s, GPS - UTC of the sentences' times; not a key of [outputs.nmea]: the daemon sets it
+    # from [gnss] leap_seconds, so that input and output agree on UTC
+    leap_seconds: int = LEAP_SECONDS
 
     @classmethod
     def from_toml(cls, section: TomlSection) -> "NmeaConfig":
@@ -119,7 +122,7 @@ def solution_sentences(sol: Solution, fix: GnssFix | None, *, talker: str = "GN"
     return [build[name]() for name in sentences]
 
 
-_MODE = {FixQuality.GPS: "A", FixQuality.DGPS: "D", FixQuality.PPS: "D",
+_MODE = {FixQuality.GPS: "A", FixQuality.DGPS: "D", FixQuality.PPS: "P",
          FixQuality.RTK_FIXED: "R", FixQuality.RTK_FLOAT: "F"}
 
 
@@ -228,7 +231,8 @@ class NmeaOutput:
         cfg = self.config
         return solution_sentences(solution, fix, talker=cfg.talker,
                                   geoid_sep_m=self._geoid.update(fix),
-                                  sentences=cfg.sentences, week=cfg.gps_week)
+                                  sentences=cfg.sentences, week=cfg.gps_week,
+                                  leap_seconds=cfg.leap_seconds)
 
     def publish(self, solution: Solution, fix: GnssFix | None = None) -> None:
         """Offer one solution and the receiver's latest fix; sends at ``rate_hz``. Never blocks."""

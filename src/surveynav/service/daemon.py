@@ -16,6 +16,7 @@ import math
 import signal
 import sys
 import time
+from dataclasses import replace
 from typing import Callable
 
 from ..errors import DriverError
@@ -290,8 +291,12 @@ class Daemon:
                 self.rawlog.write_json("solution", body, sol.t)  # exactly what was published
             if self.observers[0] is not None:
                 self.observers[0](sol, msg)
-        for out in self.outputs:
-            out.publish(sol, self.pipeline.last_fix)
+        if self.outputs:
+            # A DEGRADED daemon (IMU silent, time sync lost) must not be reported as DGPS-aided
+            # to mapping software: the outputs get the daemon's mode then, not the filter's.
+            shown = replace(sol, mode=mode) if mode is NavMode.DEGRADED else sol
+            for out in self.outputs:
+                out.publish(shown, self.pipeline.last_fix)
 
     def missing_sensors(self) -> list[str]:
         """Sensors not heard from yet (start-up waits up to ``daemon.sensor_wait_s`` for them)."""
@@ -344,14 +349,21 @@ class Daemon:
 
     async def _start_outputs(self) -> None:
         s = self.settings
+        if not (s.gpsd.enabled or s.nmea.enabled):
+            return
+        from ..outputs.nmea_out import NmeaOutput
+
+        # One GPS - UTC for input and output: the receiver's NMEA is read with [gnss] leap_seconds.
+        leap = {"leap_seconds": s.gnss.leap_seconds} if s.gnss is not None else {}
+        # The NMEA sentences also answer the gpsd server's ?WATCH={"nmea":true} (gpspipe -r),
+        # whether or not the NMEA output itself is on (then only as a formatter, never started).
+        nmea = NmeaOutput(replace(s.nmea, **leap))
         if s.gpsd.enabled:
             from ..outputs.gpsd_server import GpsdServer
 
-            self.outputs.append(GpsdServer(s.gpsd))
+            self.outputs.append(GpsdServer(replace(s.gpsd, **leap), nmea_sentences=nmea.sentences))
         if s.nmea.enabled:
-            from ..outputs.nmea_out import NmeaOutput
-
-            self.outputs.append(NmeaOutput(s.nmea))
+            self.outputs.append(nmea)
         for out in self.outputs:
             await out.start()
 

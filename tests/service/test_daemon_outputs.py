@@ -1,0 +1,118 @@
+"""The daemon's wiring of the live outputs: the gpsd server answers ?WATCH={"nmea":true} with the
+NMEA sentences even when the NMEA output is off, both outputs print UTC with the configured
+``[gnss] leap_seconds``, and a DEGRADED daemon is not reported as DGPS-aided."""
+
+import asyncio
+import json
+import socket
+from pathlib import Path
+
+from surveynav.service.daemon import Daemon
+from surveynav.settings import load_settings
+from surveynav.types import FixQuality, GnssFix, NavMode, Solution
+
+from service_fakes import FakeEngine
+
+ROOT = Path(__file__).resolve().parents[2]
+T0 = 1_400_000_000.0  # GPS s (2024-05-17)
+
+
+def _port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _settings(tmp: Path, leap: int):
+    path = tmp / "outputs.toml"
+    path.write_text(f"""
+[imu]
+protocol = "ch10"
+port = {_port(socket.SOCK_DGRAM)}
+message_map = "{ROOT}/drivers/ins-1553.toml"
+[gnss]
+device = "{tmp}/no-such-tty"
+leap_seconds = {leap}
+[publish]
+endpoint = "tcp://127.0.0.1:{_port()}"
+[log]
+enabled = false
+[outputs.gpsd]
+enabled = true
+port = 0
+rate_hz = 1.0
+[outputs.nmea]
+enabled = false
+""")
+    return load_settings(path)
+
+
+def _solution(t: float) -> Solution:
+    return Solution(t=t, lat=0.61, lon=2.37, h=40.0, vel_ned=(5.0, 1.0, 0.0), roll=0.0,
+                    pitch=0.0, heading=0.2, sigma_pos_ned=(0.5, 0.4, 0.9),
+                    sigma_vel_ned=(0.05, 0.05, 0.05), sigma_att=(0.001, 0.001, 0.005),
+                    mode=NavMode.DGPS_INS)
+
+
+async def _lines(reader: asyncio.StreamReader, until: bytes) -> list[bytes]:
+    out = []
+    while not out or until not in out[-1]:
+        out.append(await asyncio.wait_for(reader.readline(), 5.0))
+    return out
+
+
+def _run(tmp: Path, leap: int) -> dict[str, list]:
+    """Three solutions one second apart through the daemon's outputs: the daemon in its filter's
+    mode (DGPS fix), then DEGRADED. Returns what a client watching JSON and NMEA got."""
+    async def main():
+        daemon = Daemon(_settings(tmp, leap), engine=FakeEngine())
+        await daemon._start_outputs()
+        (gpsd,) = daemon.outputs
+        reader, writer = await asyncio.open_connection("127.0.0.1", gpsd.port)
+        await _lines(reader, b'"VERSION"')
+        writer.write(b'?WATCH={"enable":true,"json":true,"nmea":true};\n')
+        await _lines(reader, b'"WATCH"')
+        daemon.pipeline.last_fix = GnssFix(t=T0, lat=0.61, lon=2.37, h=40.0,
+                                           quality=FixQuality.DGPS, num_sats=9)
+        got = {}
+        for name, mode in (("first", None), ("aided", NavMode.DGPS_INS),
+                           ("degraded", NavMode.DEGRADED)):
+            if mode is not None:
+                daemon.mode.mode = mode
+            daemon._on_solution(_solution(T0 + len(got)))
+            got[name] = await _lines(reader, b"ZDA")
+        writer.close()
+        for out in daemon.outputs:
+            await out.close()
+        daemon.publisher.close()
+        return got
+
+    return asyncio.run(main())
+
+
+def _tpv(lines: list[bytes]) -> dict:
+    return next(json.loads(x) for x in lines if b'"TPV"' in x)
+
+
+def _nmea(lines: list[bytes], kind: bytes) -> list[str]:
+    line = next(x for x in lines if x.startswith(b"$") and x[3:6] == kind)
+    return line.decode().split("*")[0].split(",")
+
+
+def test_gpsd_nmea_watch_leap_seconds_and_degraded(tmp_path):
+    got = _run(tmp_path, leap=17)
+    aided, degraded = got["aided"], got["degraded"]
+    # NMEA through the gpsd server although [outputs.nmea] is off
+    assert _nmea(aided, b"GGA")[6] == "2" and _nmea(degraded, b"GGA")[6] == "6"
+    assert _tpv(aided)["status"] == 2 and _tpv(degraded)["status"] == 5
+    assert _nmea(degraded, b"RMC")[12] == "E"
+    assert any(b'"GST"' in x for x in aided)
+    # GPS 1_400_000_001 s with 17 leap seconds is UTC 2024-05-17 16:53:04 (date -u -d @$((315964800 + 1400000001 - 17)))
+    assert _tpv(aided)["time"] == "2024-05-17T16:53:04.000Z"
+    assert _nmea(aided, b"ZDA")[1] == "165304.00"
+
+
+def test_the_default_leap_seconds_shift_utc_by_one(tmp_path):
+    got = _run(tmp_path, leap=18)
+    assert _tpv(got["aided"])["time"] == "2024-05-17T16:53:03.000Z"
+    assert _nmea(got["aided"], b"ZDA")[1] == "165303.00"
