@@ -121,6 +121,27 @@ def test_gpspipe_watch():
     assert any(m["class"] == "ATT" for m in msgs)
 
 
+@pytest.mark.skipif(shutil.which("gpspipe") is None, reason="gpspipe (Debian gpsd-clients) not installed")
+def test_gpspipe_raw_nmea():
+    """`gpspipe -r` asks for NMEA: it gets the NMEA output's sentences, checksummed."""
+    from pynmeagps import NMEAReader
+
+    from surveynav.outputs.nmea_out import NmeaConfig, NmeaOutput
+
+    nmea = NmeaOutput(NmeaConfig(port=None))
+
+    def make():
+        return GpsdServer(GpsdConfig(port=0), nmea_sentences=nmea.sentences)
+
+    with LiveOutput(make) as live:
+        out = subprocess.run(["gpspipe", "-r", "-n", "16", f"127.0.0.1:{live.output.port}"],
+                             capture_output=True, timeout=10, check=True).stdout
+    sentences = [line + b"\r\n" for line in out.replace(b"\r", b"").split(b"\n")
+                 if line.startswith(b"$")]
+    kinds = {NMEAReader.parse(s, validate=1).msgID for s in sentences}
+    assert {"GGA", "RMC", "ZDA"} <= kinds, out
+
+
 @pytest.mark.skipif(shutil.which("cgps") is None, reason="cgps (Debian gpsd-clients) not installed")
 def test_cgps_shows_our_fix():
     import fcntl
