@@ -114,6 +114,8 @@ def demo_run(tmp_path_factory):
 def test_demo_navigates_publishes_and_logs(demo_run):
     result, messages = demo_run
     assert result.exit_code == 0
+    # every source (PPS, NTRIP, CAN, pty, UDP), both live outputs and the log: stopped within 2 s
+    assert result.shutdown_s is not None and result.shutdown_s < 2.0
     solutions = [m for t, m in messages if t == "solution"]
     statuses = [m for t, m in messages if t == "status"]
     assert len(solutions) > 300  # 100 Hz after alignment

@@ -39,7 +39,10 @@ from .timing import TimeKeeper
 log = logging.getLogger(__name__)
 
 _DEG = math.pi / 180.0
-_SHUTDOWN_S = 1.5  # s, budget for finishing the log (the service manager allows 2 s)
+_SHUTDOWN_S = 1.7  # s, the whole stop after SIGTERM (the issue allows 2 s)
+_THREAD_STOP_S = 0.5  # s, for the PPS and NTRIP threads, joined side by side
+_OUTPUT_CLOSE_S = 0.3  # s, for the gpsd and NMEA servers, closed together
+_LOG_CLOSE_MIN_S = 0.5  # s, the least the log gets to write its summary and index
 #: s; the interpreter's default of 5 ms would be the latency a solution can wait behind the log
 #: writer thread; shorter costs more switches between the two (measured: no CPU change at 200 Hz)
 GIL_SWITCH_S = 0.0005
@@ -107,6 +110,7 @@ class Daemon:
         self.outputs: list = []
         self.ntrip = None
         self._stop: asyncio.Event | None = None
+        self.shutdown_s: float | None = None  # s, how long the last stop took
         self._loop: asyncio.AbstractEventLoop | None = None
         self._idle: dict[str, asyncio.TimerHandle] = {}
         self.last_status: dict | None = None
@@ -164,26 +168,37 @@ class Daemon:
             self._loop.call_soon_threadsafe(self.stop)
 
     async def _shutdown(self) -> None:
+        """Stop within :data:`_SHUTDOWN_S`: the PPS and NTRIP threads are joined side by side,
+        the outputs closed together, and the log gets what is left of the budget (at least
+        :data:`_LOG_CLOSE_MIN_S`). ``shutdown_s`` is how long it took."""
+        begin = time.monotonic()
+        deadline = begin + _SHUTDOWN_S
+        loop = asyncio.get_running_loop()
         self.notifier.stopping("stopping")
         for source in self.sources.values():
             source.close()
         for h in self._idle.values():
             h.cancel()
-        if self.pps_source is not None:
-            self.pps_source.stop(0.5)
-        if self.ntrip is not None:
-            self.ntrip.stop(0.5)
+        joins = [loop.run_in_executor(None, worker.stop, _THREAD_STOP_S)
+                 for worker in (self.pps_source, self.ntrip) if worker is not None]
+        if joins:
+            await asyncio.wait(joins, timeout=_THREAD_STOP_S + 0.1)
         self._publish_status()
-        for out in self.outputs:
-            try:
-                await asyncio.wait_for(out.close(), 0.3)
-            except (asyncio.TimeoutError, OSError):
-                pass
+        if self.outputs:
+            closing = [asyncio.ensure_future(out.close()) for out in self.outputs]
+            done, pending = await asyncio.wait(closing, timeout=_OUTPUT_CLOSE_S)
+            for task in pending:
+                task.cancel()
+            for task in done:
+                if task.exception() is not None:
+                    log.warning("closing an output: %s", task.exception())
         if self.rawlog is not None:
-            await asyncio.get_running_loop().run_in_executor(None, self.rawlog.close, _SHUTDOWN_S)
+            budget = max(_LOG_CLOSE_MIN_S, deadline - time.monotonic())
+            await loop.run_in_executor(None, self.rawlog.close, budget)
         self.publisher.close()
         self.notifier.close()
-        log.info("surveynav stopped")
+        self.shutdown_s = time.monotonic() - begin
+        log.info("surveynav stopped (%.2f s)", self.shutdown_s)
 
     # -- sources -----------------------------------------------------------------------------
     def _start_sources(self) -> None:

@@ -25,6 +25,7 @@ class DemoResult:
     summary: dict = field(default_factory=dict)
     last_status: dict | None = None
     rig: DemoRig | None = None  # the stand-ins' plan and drive: the played samples, the truth
+    shutdown_s: float | None = None  # s, the daemon's stop at the end (sources, outputs, log)
 
 
 class _Console:
@@ -103,8 +104,9 @@ async def run_demo(config: str | Path, plan: DemoPlan, *, live: bool = True,
         rig.stop()
     files = list(daemon.rawlog.files) if daemon.rawlog is not None else []
     summary = summarize_errors(solutions, rig)
-    console.say(_summary_text(summary, files, daemon.last_status))
-    return DemoResult(code, files, solutions, messages, summary, daemon.last_status, rig)
+    console.say(_summary_text(summary, files, daemon.last_status, daemon.shutdown_s))
+    return DemoResult(code, files, solutions, messages, summary, daemon.last_status, rig,
+                      daemon.shutdown_s)
 
 
 def summarize_errors(solutions: list[Solution], rig: DemoRig) -> dict:
@@ -129,10 +131,12 @@ def _fmt(v) -> str:
     return "n/a" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v)
 
 
-def _summary_text(summary: dict, files: list[Path], status: dict | None) -> str:
+def _summary_text(summary: dict, files: list[Path], status: dict | None,
+                  shutdown_s: float | None = None) -> str:
     lines = ["", "surveynav demo: summary against the simulator's truth"]
     if summary.get("solutions", 0) == 0:
-        lines.append("  no solutions (the engine did not finish aligning)")
+        lines.append("  no solutions: the run ended before the static alignment did (its length is "
+                     "align_s in the config's [filter]; play a longer --duration)")
     for key in ("solutions", "horizontal_rms_m", "vertical_rms_m", "cep50_m",
                 "horizontal_max_m", "final_sigma_h_m", "modes"):
         if key in summary:
@@ -143,6 +147,9 @@ def _summary_text(summary: dict, files: list[Path], status: dict | None) -> str:
         lines.append(f"  sensors              {rates}")
         lines.append(f"  time sync            {status['time_sync']['state']} "
                      f"(residual {status['time_sync']['residual_rms_us']} us rms)")
+    if shutdown_s is not None:
+        lines.append(f"  stop                 {shutdown_s:.2f} s (sources, outputs and log closed; "
+                     "the service allows 2 s after SIGTERM)")
     for f in files:
         lines.append(f"  log                  {f}  (surveynav log info {f}; surveynav process {f})")
     return "\n".join(lines)
