@@ -57,6 +57,31 @@ WRITER = textwrap.dedent("""
 """)
 
 
+def test_the_raw_schema_in_the_file_describes_the_layout(tmp_path):
+    """The `surveynav.raw` schema a third-party reader finds in the file names the fields in the
+    order and with the sizes that decode_raw reads (docs/protocol.md)."""
+    import re
+    import struct
+
+    from mcap.reader import make_reader
+
+    from surveynav.service.rawlog import RAW_HEADER, RAW_STAMP
+
+    log = RawLog(LogSettings(tmp_path))
+    log.start()
+    log.write_raw("imu", 1, [(10.0, RawFlag.NONE)], b"x")
+    log.close()
+    with open(log.path, "rb") as fh:
+        schemas = make_reader(fh).get_summary().schemas.values()
+    (text,) = [s.data.decode() for s in schemas if s.name == "surveynav.raw"]
+    codes = {"int64": "q", "uint16": "H", "uint8": "B", "float64": "d"}
+    header, stamp = text.split("n x {")
+    fmt = lambda part: "<" + "".join(codes[x] for x in re.findall(r"\b(u?int\d+|float64)\b", part))
+    assert struct.Struct(fmt(header)).format == RAW_HEADER.format
+    assert struct.Struct(fmt(stamp.split("}")[0])).format == RAW_STAMP.format
+    assert "LATE" in text and "raw bytes" in text
+
+
 def test_sigkill_loses_at_most_a_second(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path)], stdout=subprocess.PIPE)
     assert proc.stdout.readline().strip() == b"started"

@@ -45,6 +45,12 @@ WRITER_POLL_S = 0.05
 RAW_HEADER = struct.Struct("<qHB")  # host monotonic ns, number of stamps, chunk flags
 RAW_STAMP = struct.Struct("<dB")  # GPS s, RawFlag
 RAW_ENCODING = "surveynav.raw"
+# The schema's text in each file, so that a reader without docs/protocol.md can decode the records.
+RAW_SCHEMA_TEXT = (
+    b"little-endian: int64 host_ns (CLOCK_MONOTONIC at arrival); uint16 n (samples parsed from "
+    b"these bytes); uint8 chunk_flags (1 = IDLE_FLUSH); n x {float64 t_gps_s (NaN: unstamped); "
+    b"uint8 flags (0 = fed to the engine, 1 = LATE, 2 = DUPLICATE, 4 = UNSTAMPED)}; then the "
+    b"raw bytes as received (docs/protocol.md)")
 PART_KEY = "surveynav.part"  # metadata: {"run_id": hex, "part": "0", "1", ...} of each file
 GPS_NS = 1_000_000_000
 
@@ -236,8 +242,7 @@ class _McapFile:
                               compression=CompressionType.LZ4,
                               index_types=IndexType.CHUNK | IndexType.METADATA | IndexType.ATTACHMENT)
         self._writer.start(profile="surveynav", library="surveynav")
-        self._raw_schema = self._writer.register_schema(
-            RAW_ENCODING, "text", b"<QqdB seq, host_monotonic_ns, t_gps_s, flags; then raw bytes")
+        self._raw_schema = self._writer.register_schema(RAW_ENCODING, "text", RAW_SCHEMA_TEXT)
         self._json_schema = self._writer.register_schema("surveynav.json", "jsonschema", b"{}")
         self._channels: dict[str, int] = {}
         for name, data in metadata.items():
