@@ -107,5 +107,10 @@ def test_signal_finishes_the_log_and_exits_0(tmp_path, sig):
     (log,) = list((tmp_path / "runs").glob("*.mcap"))
     info = summarize(log)
     assert info["complete"]
+    # status at its configured 1 Hz although the watchdog (WATCHDOG_USEC 1 s) is pinged at 2 Hz
+    assert info["channels"]["status"]["messages"] >= 2
+    assert info["channels"]["status"]["rate_hz"] < 1.5
+    pings = sum(m.count("WATCHDOG=1") for m in said)
+    assert pings >= 1.5 * info["channels"]["status"]["messages"] - 2
     # (a UDP port silent for 2 s is rebound, as a vanished bridge would be: a few may be lost)
     assert info["channels"]["imu"]["messages"] >= 50

@@ -331,19 +331,27 @@ class Daemon:
             self._startup_reported = True
 
     async def _status_loop(self) -> None:
+        """Status at ``publish.status_rate_hz``, and the watchdog ping at its own interval
+        (half of WatchdogSec), each on its own schedule: a short watchdog does not publish more
+        status than configured, nor a slow status rate starve the watchdog."""
         period = 1.0 / self.settings.publish.status_rate_hz
         watchdog = self.notifier.watchdog_interval_s()
-        next_dog = time.monotonic()
+        next_status = time.monotonic() + period
+        next_dog = time.monotonic() if watchdog is not None else math.inf
         while True:
-            await asyncio.sleep(period if watchdog is None else min(period, watchdog))
+            await asyncio.sleep(max(0.0, min(next_status, next_dog) - time.monotonic()))
+            now = time.monotonic()
+            if now >= next_dog:
+                self.notifier.watchdog()
+                next_dog = now + watchdog
+            if now < next_status:
+                continue
+            next_status = max(next_status + period, now)
             self.timekeeper.advance(time.monotonic_ns())
             self._check_startup()
             self._check_mode()
             self._publish_status()
             self.notifier.status(self._status_line())
-            if watchdog is not None and time.monotonic() >= next_dog:
-                self.notifier.watchdog()
-                next_dog = time.monotonic() + watchdog
 
     def _publish_status(self) -> None:
         msg = status_message(self)
