@@ -112,6 +112,37 @@ def test_mode_indicator_follows_the_receivers_quality():
         assert msgs["RMC"].posMode == mode and msgs["VTG"].posMode == mode, quality
 
 
+class _SlowPort:
+    """A sink that takes at most ``per_write`` bytes a call, as a serial port at a low baud rate."""
+
+    def __init__(self, per_write: int) -> None:
+        self.per_write, self.data = per_write, b""
+
+    def write(self, data: bytes) -> int:
+        taken = data[:self.per_write]
+        self.data += taken
+        return len(taken)
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_slow_serial_port_never_gets_a_cut_sentence():
+    """Short writes leave whole sentences only: the rest of a cut one goes first next time, the
+    sentences behind it are dropped (counted), never spliced into the next epoch's."""
+    for per_write in (7, 100, 250, 320):  # an epoch of these sentences is 329 bytes
+        port = _SlowPort(per_write)
+        out = NmeaOutput(NmeaConfig(port=None, rate_hz=20.0), sinks=[port])
+        for i in range(40):
+            out.publish(make_solution(T0 + i * 0.05), make_fix(T0))
+        lines = port.data.split(b"\r\n")
+        assert lines[-1] == b"" or b"\n" not in lines[-1]  # at most the last one still open
+        complete = lines[:-1]
+        assert len(complete) >= 3, per_write
+        assert all(_parse(line + b"\r\n") is not None for line in complete), per_write
+        assert out.stats.dropped > 0 and out.stats.bytes_sent == len(port.data)
+
+
 def test_tcp_clients_get_5_hz():
     def make():
         return NmeaOutput(NmeaConfig(enabled=True, port=0, rate_hz=5.0))

@@ -13,7 +13,8 @@ Interface for the daemon (asyncio)::
     await out.close()
 
 Writes never wait: a TCP client or serial port that cannot take a whole epoch's sentences loses
-them (``stats.dropped``).
+them (``stats.dropped``); a serial port never gets a cut sentence (the rest of one a short write
+cut is written first the next time).
 """
 
 from __future__ import annotations
@@ -196,6 +197,7 @@ class NmeaOutput:
         self._gate = RateGate(config.rate_hz)
         self._geoid = GeoidSeparation(config.geoid_separation_m)
         self._sinks = list(sinks)
+        self._tails: dict[int, bytes] = {}  # sink index -> rest of a sentence a short write cut
         self._writers: set[asyncio.StreamWriter] = set()
         self._server: asyncio.AbstractServer | None = None
 
@@ -245,11 +247,8 @@ class NmeaOutput:
         if not data:
             return
         self.stats.epochs += 1
-        for sink in self._sinks:
-            written = sink.write(data)
-            self.stats.bytes_sent += written
-            if written < len(data):
-                self.stats.dropped += 1
+        for i, sink in enumerate(self._sinks):
+            self._write_sink(i, sink, data)
         for writer in list(self._writers):
             if writer.is_closing():
                 continue
@@ -258,6 +257,28 @@ class NmeaOutput:
                 continue
             writer.write(data)
             self.stats.bytes_sent += len(data)
+
+    def _write_sink(self, i: int, sink, data: bytes) -> None:
+        """Write one epoch to a sink that may take only part of it (a serial port at its baud
+        rate) without ever cutting a sentence: the rest of a sentence cut by a short write is
+        kept and written first next time; the whole sentences after it are dropped (stale by
+        then), and so is a new epoch while such a rest is still waiting (``stats.dropped``)."""
+        tail = self._tails.get(i, b"")
+        if tail:
+            written = sink.write(tail)
+            self.stats.bytes_sent += written
+            tail = tail[written:]
+            self._tails[i] = tail
+            if tail:
+                self.stats.dropped += 1
+                return
+        written = sink.write(data)
+        self.stats.bytes_sent += written
+        if written < len(data):
+            rest = data[written:]
+            cut = written > 0 and data[written - 1] != 0x0A  # stopped inside a sentence
+            self._tails[i] = rest[:rest.find(b"\n") + 1] if cut else b""
+            self.stats.dropped += 1
 
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self._writers.add(writer)
