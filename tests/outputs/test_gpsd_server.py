@@ -62,6 +62,11 @@ def test_tpv_fields_and_units():
     assert msg["epv"] == pytest.approx(1.96 * 0.9, abs=2e-3)
     for key in ("velN", "velE", "velD", "altHAE", "eps", "epx", "epy"):
         assert key in msg
+    # speed and track errors from sigma_vn = sigma_ve = 0.02 m/s at 10 m/s: along and across the
+    # track 0.02 m/s, 95 % = 1.96 x; the track error is the cross-track part over the speed
+    assert msg["eps"] == pytest.approx(1.96 * 0.02, abs=1e-3)
+    assert msg["epd"] == pytest.approx(math.degrees(1.96 * 0.02 / 10.0), abs=1e-4)
+    assert msg["epc"] == pytest.approx(1.96 * 0.03, abs=1e-3)
 
 
 def test_split_requests():
@@ -119,6 +124,20 @@ def test_gpspipe_watch():
     assert msgs[0]["class"] == "VERSION"
     assert any(m["class"] == "TPV" and m["mode"] == 3 for m in msgs)
     assert any(m["class"] == "ATT" for m in msgs)
+
+
+@pytest.mark.skipif(shutil.which("gpspipe") is None, reason="gpspipe (Debian gpsd-clients) not installed")
+@pytest.mark.parametrize("mode, quality, status", [
+    (NavMode.DGPS_INS, FixQuality.DGPS, 2),  # DGPS-aided
+    (NavMode.DGPS_INS, FixQuality.GPS, 6),  # other GNSS aiding: GNSS + dead reckoning
+    (NavMode.INS_VMS, FixQuality.DGPS, 5),  # dead reckoning only
+])
+def test_gpspipe_sees_each_status(mode, quality, status):
+    with LiveOutput(_server, mode=mode, fix=lambda t: make_fix(t, quality)) as live:
+        out = subprocess.run(["gpspipe", "-w", "-n", "8", f"127.0.0.1:{live.output.port}"],
+                             capture_output=True, timeout=10, check=True, text=True).stdout
+    tpvs = [json.loads(x) for x in out.splitlines() if '"TPV"' in x]
+    assert tpvs and {m["status"] for m in tpvs} == {status}
 
 
 @pytest.mark.skipif(shutil.which("gpspipe") is None, reason="gpspipe (Debian gpsd-clients) not installed")

@@ -136,6 +136,21 @@ def test_rotation_by_size(tmp_path):
     assert [read_metadata(p)[PART_KEY]["part"] for p in log.files] == [str(k) for k in range(len(log.files))]
 
 
+def test_rotation_by_time(tmp_path):
+    """A new part every rotate_s seconds however little is written; every part reads back."""
+    log = RawLog(LogSettings(tmp_path, rotate_s=0.3, flush_s=0.05, chunk_bytes=100_000))
+    log.start()
+    start = time.monotonic()
+    for i in range(120):
+        log.write_raw("imu", i, [(float(i), RawFlag.NONE)], b"t")
+        time.sleep(0.01)
+    elapsed = time.monotonic() - start
+    log.close()
+    assert 2 <= len(log.files) <= elapsed / 0.3 + 1
+    assert sum(sum(1 for _ in read_messages(p)) for p in log.files) == 120
+    assert [read_metadata(p)[PART_KEY]["part"] for p in log.files] == [str(k) for k in range(len(log.files))]
+
+
 def test_unusable_directory_is_a_state_not_a_crash(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
