@@ -282,3 +282,30 @@ def test_a_disturbed_static_period_restarts_the_alignment_instead_of_raising():
     disturbed = [s for k, s in enumerate(drive.imu) if s.t - t0 > 11.0 or k % 30 != 29]
     sols = feed_in_time_order(eng, disturbed, drive.gnss, drive.wheel)  # no FilterError
     assert sols and t0 + 19.9 < sols[0].t < t0 + 21.0  # restarted at 10 s, 10 s more
+
+
+def test_lost_imu_samples_are_bridged_not_integrated_as_a_free_fall():
+    """A lost sample (dropped datagram, bad frame) leaves a 2-interval gap: the next sample's
+    increments are extrapolated over it. Integrated as they came, each loss would add about
+    g * dt_nominal (0.098 m/s at 100 Hz) of vertical velocity. Free inertial, 10 s of driving,
+    one sample in 50 lost: the solution stays within centimetres per second of the full feed."""
+    drive = _drive()
+    tr = drive.truth
+    i = tr.index_at(drive.motion_start_t + 20.0)
+    start = (tr.t[i], tr.lat[i], tr.lon[i], tr.h[i], tuple(tr.vel_ned[i]), tr.roll[i], tr.pitch[i],
+             tr.heading[i])
+    imu = [s for s in drive.imu if start[0] < s.t <= start[0] + 10.0]
+
+    def final(samples):
+        eng = Engine(_config(drive))
+        eng.initialize(*start)
+        sols = [eng.add_imu(s) for s in samples]
+        return eng, sols[-1]
+
+    full_eng, full = final(imu)
+    lossy_eng, lossy = final([s for k, s in enumerate(imu) if k % 50 != 25])
+    assert full_eng.imu_gaps == 0 and lossy_eng.imu_gaps == len(imu) // 50
+    dv = np.subtract(lossy.vel_ned, full.vel_ned)
+    assert np.max(np.abs(dv)) < 0.02, dv  # unbridged: ~ 20 x 0.098 m/s down
+    d = earth.ned_offset(full.lat, full.lon, full.h, lossy.lat, lossy.lon, lossy.h)
+    assert np.max(np.abs(d)) < 0.1, d

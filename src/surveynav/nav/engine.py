@@ -46,6 +46,11 @@ __all__ = ["Engine", "EngineConfig", "OdometerKind", "FilterStep"]
 _TWO_PI = 2.0 * math.pi
 _TURN_RAD = 0.5 * math.pi  # rad, rotation of one manoeuvre (a 90 deg turn)
 _MANOEUVRE_M_S = 10.0  # m/s, velocity change of one manoeuvre
+# An IMU interval longer than this many nominal ones means samples were lost (a dropped
+# datagram, a frame with a bad checksum): the increments are extrapolated over it (add_imu).
+# 1.5 leaves room for time-stamp jitter; a lost sample makes it 2.
+IMU_GAP_FACTOR = 1.5
+IMU_DT_BLOCK = 256  # samples over which the nominal interval (their smallest) is taken
 
 
 class Engine(EngineUpdates):
@@ -84,6 +89,12 @@ class Engine(EngineUpdates):
         self._align_sum = [0.0] * 6
         self._align_t0: float | None = None
         self._t = None
+        # Nominal IMU interval (s): the smallest interval of the previous block of IMU_DT_BLOCK
+        # samples (of this block until one is complete); see add_imu on lost samples.
+        self._imu_dt = math.inf
+        self._dt_block_min = math.inf
+        self._dt_block_n = 0
+        self.imu_gaps = 0  # IMU intervals longer than IMU_GAP_FACTOR nominal: samples were lost
         self._reset_accumulators()
         self._u_b_last: tuple[float, np.ndarray] | None = None
         self._last_zupt_t = -math.inf
@@ -190,6 +201,20 @@ class Engine(EngineUpdates):
         self._t = t
         sen = self._sensors
         th, dv = s.dtheta, s.dvel
+        if dt < self._dt_block_min:
+            self._dt_block_min = dt
+        self._dt_block_n += 1
+        if self._dt_block_n >= IMU_DT_BLOCK:
+            self._imu_dt, self._dt_block_min, self._dt_block_n = self._dt_block_min, math.inf, 0
+        if dt > IMU_GAP_FACTOR * min(self._imu_dt, self._dt_block_min):
+            # Samples were lost: this one's increments cover only its own nominal interval, not
+            # the gap before it (integrated as they are, gravity would act over dt against one
+            # interval's specific force: g * dt_nominal of false velocity per lost sample).
+            # The rate and specific force are taken as constant over the gap.
+            k = dt / min(self._imu_dt, self._dt_block_min)
+            th = (th[0] * k, th[1] * k, th[2] * k)
+            dv = (dv[0] * k, dv[1] * k, dv[2] * k)
+            self.imu_gaps += 1
         gx, gy, gz = th[0] - sen[6] * dt, th[1] - sen[7] * dt, th[2] - sen[8] * dt
         ax, ay, az = dv[0] - sen[3] * dt, dv[1] - sen[4] * dt, dv[2] - sen[5] * dt
         self._mech.step(self.nav, (gx, gy, gz), (ax, ay, az), dt)
