@@ -36,3 +36,40 @@ def test_can_source_receives_and_reopens():
     assert len(got) == 2
     assert can_frame_parse(got[0]) == (0x621, False, b"\x01\x02\x03")
     assert can_frame_parse(got[1]) == (0x621, False, b"\x04")
+
+
+def test_a_silent_udp_bridge_is_rebound_and_heard_again():
+    """The loop waits on the socket, so a bridge that stops sending never wakes it: the idle
+    check reads anyway, the UDP transport raises on its silence, and the socket is rebound;
+    datagrams sent after that arrive."""
+    import socket
+
+    from surveynav.service.sources import StreamSource
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    got: list[bytes] = []
+
+    async def scenario():
+        src = StreamSource("imu", f"udp://127.0.0.1:{port}?silence=0.3",
+                           lambda raw, ns: got.append(raw),
+                           backoff=Backoff(initial=0.05, jitter=0.0))
+        src.start(asyncio.get_running_loop())
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            tx.sendto(b"one", ("127.0.0.1", port))
+            await asyncio.sleep(1.6)  # silence 0.3 s, an idle check every 0.5 s, a retry
+            assert src.link.failures >= 1 and src.link.reopens >= 1, src.link.last_error
+            assert "no datagram" in (src.link.last_error or "")
+            for _ in range(40):  # the bridge speaks again (as it would: every sample)
+                tx.sendto(b"two", ("127.0.0.1", port))
+                await asyncio.sleep(0.05)
+                if b"two" in got:
+                    break
+        finally:
+            tx.close()
+            src.close()
+
+    asyncio.run(scenario())
+    assert got[0] == b"one" and b"two" in got

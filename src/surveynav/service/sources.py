@@ -3,7 +3,9 @@
 * :class:`StreamSource` -- any :class:`~surveynav.transports.base.Transport` (serial, TCP, UDP,
   file) behind :class:`~surveynav.transports.backoff.Reopening`. While the device is open the
   loop waits on its ``fileno()`` (``loop.add_reader``); while it is down (or has no descriptor)
-  a light poll lets ``Reopening`` retry with backoff. A vanished device never stops the others.
+  a light poll lets ``Reopening`` retry with backoff; while it is open but silent it is read
+  every ``_IDLE_CHECK_S`` anyway, so that a UDP bridge's silence is noticed and its socket
+  rebound. A vanished device never stops the others.
 * :class:`CanSource` -- python-can with a :class:`can.Notifier` bound to the asyncio loop
   (python-can reads in its own thread where the interface blocks), each frame serialized as a
   16-byte SocketCAN ``can_frame`` so that the log holds what the bus carried.
@@ -33,6 +35,10 @@ OnBytes = Callable[[bytes, int], None]
 _POLL_S = 0.05
 # Reads per wake-up before yielding to the other drivers (a flood on one port cannot starve them).
 _MAX_READS = 64
+# While a device is open but says nothing, it is read this often anyway: a transport that can
+# only tell its failure by silence (a UDP bridge, ``?silence=S``) raises on such a read, and
+# Reopening then rebinds it; for the others a read of an idle device is an empty read.
+_IDLE_CHECK_S = 0.5
 CAN_FRAME = struct.Struct("<IB3x8s")  # struct can_frame: can_id (with EFF/RTR/ERR flags), dlc, data
 CAN_EFF_FLAG = 0x80000000
 
@@ -51,6 +57,8 @@ class StreamSource:
         self._fd: int | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._poll: asyncio.TimerHandle | None = None
+        self._idle: asyncio.TimerHandle | None = None
+        self._quiet = True  # nothing read since the last idle check
         self._closed = False
 
     @property
@@ -79,16 +87,27 @@ class StreamSource:
                 self._loop.add_reader(fd, self._readable)
         if fd is None and self._poll is None:
             self._poll = self._loop.call_later(_POLL_S, self._polled)
+        if fd is not None and self._idle is None:
+            self._idle = self._loop.call_later(_IDLE_CHECK_S, self._idle_check)
 
     def _polled(self) -> None:
         self._poll = None
         self._readable()
+
+    def _idle_check(self) -> None:
+        self._idle = None
+        if self._quiet:
+            self._readable()  # nothing came: let the transport notice its silence
+        else:
+            self._quiet = True
+            self._rearm()
 
     def _readable(self) -> None:
         for _ in range(_MAX_READS):
             data = self.link.read(self.read_size)
             if not data:
                 break
+            self._quiet = False
             self.bytes += len(data)
             self.on_bytes(data, time.monotonic_ns())
         self._rearm()
@@ -98,9 +117,10 @@ class StreamSource:
         if self._fd is not None and self._loop is not None:
             self._loop.remove_reader(self._fd)
             self._fd = None
-        if self._poll is not None:
-            self._poll.cancel()
-            self._poll = None
+        for handle in (self._poll, self._idle):
+            if handle is not None:
+                handle.cancel()
+        self._poll = self._idle = None
         self.link.close()
 
 
