@@ -99,3 +99,50 @@ def test_backoff_grows_to_its_cap_with_bounded_jitter() -> None:
         assert 0.75 * base <= delay <= 1.25 * base
     b.reset()
     assert b.next_delay() <= 1.25
+
+
+class _Flaky:
+    """A transport that opens every time and fails on its first read."""
+
+    def __init__(self) -> None:
+        self.opens = 0
+
+    def open(self) -> None:
+        self.opens += 1
+
+    def read(self, max_bytes: int = 4096) -> bytes:
+        raise OSError(5, "Input/output error")
+
+    def write(self, data: bytes) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def fileno(self):
+        return None
+
+
+def test_a_link_that_fails_as_soon_as_it_opens_keeps_backing_off() -> None:
+    """Opening does not restart the backoff; only a link that stayed up STABLE_S does."""
+    from surveynav.transports.backoff import STABLE_S
+
+    now = [0.0]
+    link = Reopening(_Flaky(), backoff=Backoff(initial=1.0, factor=2.0, maximum=64.0, jitter=0.0),
+                     clock=lambda: now[0])
+    link.open()
+    gaps = []
+    for _ in range(5):
+        assert link.read() == b""  # (re)opens, and the read fails at once
+        gaps.append(link._retry_at - now[0])
+        now[0] = link._retry_at
+    assert link.inner.opens == 5 and link.failures == 5
+    assert gaps == [1.0, 2.0, 4.0, 8.0, 16.0]  # before: 1.0 each time, for ever
+    # a link that stayed up longer than STABLE_S starts afresh
+    link2 = Reopening(_Flaky(), backoff=Backoff(initial=1.0, factor=2.0, jitter=0.0),
+                      clock=lambda: now[0])
+    link2.open()
+    link2.backoff.failures = 4
+    now[0] += STABLE_S + 1.0
+    link2.read()
+    assert link2._retry_at - now[0] == 1.0

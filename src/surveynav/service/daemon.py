@@ -111,6 +111,10 @@ class Daemon:
         self.ntrip = None
         self._stop: asyncio.Event | None = None
         self.shutdown_s: float | None = None  # s, how long the last stop took
+        self.pps_error: str | None = None  # the PPS source's last failure
+        self.pps_restarts = 0  # PPS threads that died at run time and were started again
+        self._pps_retry: asyncio.TimerHandle | None = None
+        self._pps_backoff: Backoff | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._idle: dict[str, asyncio.TimerHandle] = {}
         self.last_status: dict | None = None
@@ -225,9 +229,29 @@ class Daemon:
         try:
             self.pps_source.start(lambda edge: loop.call_soon_threadsafe(self._on_pps, edge))
         except (DriverError, OSError) as exc:
+            self.pps_error = str(exc)
             delay = backoff.next_delay()
             log.warning("PPS: %s; retrying in %.1f s", exc, delay)
-            loop.call_later(delay, self._start_pps, backoff)
+            self._pps_retry = loop.call_later(delay, self._start_pps, backoff)
+            return
+        self._pps_retry = None
+        self._pps_backoff = backoff
+
+    def _supervise_pps(self) -> None:
+        """From the status loop: a PPS thread that died at run time (the device unplugged: EIO)
+        is started again with backoff, as a vanished serial device is reopened."""
+        src = self.pps_source
+        if src is None or self._pps_retry is not None or getattr(src, "alive", True):
+            return
+        error = getattr(src, "error", None)
+        if error is None:
+            return
+        self.pps_error = str(error)
+        self.pps_restarts += 1
+        backoff = self._pps_backoff or self._backoff()
+        delay = backoff.next_delay()
+        log.warning("PPS: %s; restarting in %.1f s", error, delay)
+        self._pps_retry = self._loop.call_later(delay, self._start_pps, backoff)
 
     def _backoff(self) -> Backoff:
         d = self.settings.daemon
@@ -348,6 +372,7 @@ class Daemon:
                 continue
             next_status = max(next_status + period, now)
             self.timekeeper.advance(time.monotonic_ns())
+            self._supervise_pps()
             self._check_startup()
             self._check_mode()
             self._publish_status()

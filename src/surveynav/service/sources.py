@@ -152,6 +152,7 @@ class CanSource:
         self._notifier = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._retry: asyncio.TimerHandle | None = None
+        self._opened_at = 0.0
         self._closed = False
 
     def start(self, loop: asyncio.AbstractEventLoop) -> None:
@@ -172,7 +173,7 @@ class CanSource:
             self._failed(exc)
             return
         self.state = LinkState.OPEN
-        self.backoff.reset()
+        self._opened_at = time.monotonic()
 
     def _on_message(self, msg) -> None:
         if msg.is_error_frame or msg.is_remote_frame:
@@ -184,10 +185,11 @@ class CanSource:
                     self.interface, self.channel, exc)
         self.failures += 1
         self.last_error = str(exc)
+        up_s = time.monotonic() - self._opened_at if self.state is LinkState.OPEN else 0.0
         self._shutdown_bus()
         self.state = LinkState.WAITING
         if not self._closed and self._loop is not None:
-            self._retry = self._loop.call_later(self.backoff.next_delay(), self._open)
+            self._retry = self._loop.call_later(self.backoff.delay_after(up_s), self._open)
 
     def _shutdown_bus(self) -> None:
         if self._notifier is not None:

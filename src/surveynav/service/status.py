@@ -52,12 +52,13 @@ def _corrections(daemon) -> dict:
             "types": {str(k): v for k, v in sorted(st.type_counts.items())}}
 
 
-def _time_sync(tk) -> dict:
+def _time_sync(tk, daemon) -> dict:
     h = tk.host
     return {"state": h.state.value, "source": "pps" if tk.use_pps else "nmea",
             "residual_rms_us": round(h.residual_rms_ns / 1e3, 3), "drift_ppb": round(h.drift_ppb, 1),
             "points": h.points, "pps_edges": tk.edges, "pps_labelled": tk.labeler.stats.labelled,
-            "edges_rejected": tk.edges_rejected}
+            "edges_rejected": tk.edges_rejected, "pps_restarts": daemon.pps_restarts,
+            "pps_error": daemon.pps_error}
 
 
 def _filter(pipe, mode) -> dict:
@@ -108,7 +109,7 @@ def status_message(daemon) -> dict:
         "mode": daemon.mode.mode.value,
         "waiting_for": daemon.missing_sensors(),
         "sensors": {name: _sensor(name, pipe, daemon, now) for name in pipe.channels},
-        "time_sync": _time_sync(daemon.timekeeper),
+        "time_sync": _time_sync(daemon.timekeeper, daemon),
         "corrections": _corrections(daemon),
         "filter": _filter(pipe, daemon.mode.mode),
         "merge": {"late": m.late, "duplicate": m.duplicate, "out_of_order": m.out_of_order,

@@ -33,6 +33,10 @@ MAX_DELAY = 30.0  # s
 JITTER = 0.25
 
 
+# s, how long a link must have stayed up for its next failure to restart the backoff sequence
+STABLE_S = 10.0
+
+
 @dataclass(slots=True)
 class Backoff:
     """Delay sequence ``initial * factor**n`` capped at ``maximum``, each scaled by 1 +- jitter."""
@@ -52,6 +56,15 @@ class Backoff:
 
     def reset(self) -> None:
         self.failures = 0
+
+    def delay_after(self, up_s: float) -> float:
+        """The delay before retrying a link that failed after being up for ``up_s`` seconds:
+        one that had stayed up for :data:`STABLE_S` starts the sequence afresh; one that fails
+        as soon as it opens (a caster that accepts and hangs up, a flapping adapter) keeps
+        backing off instead of being retried at the shortest delay for ever."""
+        if up_s >= STABLE_S:
+            self.reset()
+        return self.next_delay()
 
 
 class LinkState(enum.Enum):
@@ -79,6 +92,7 @@ class Reopening:
         self.reopens = 0  # successful opens after a failure
         self.last_error: str | None = None
         self._retry_at = 0.0
+        self._opened_at = 0.0
 
     def open(self) -> None:
         """Try to open now; a failure only schedules a retry."""
@@ -94,22 +108,24 @@ class Reopening:
             self.reopens += 1
             log.info("%s: reopened after %d failure(s)", self.name, self.failures)
         self.state = LinkState.OPEN
-        self.backoff.reset()
+        self._opened_at = self.clock()
         return True
 
     def _failed(self, exc: BaseException, opening: bool = False) -> None:
         if self.state is LinkState.OPEN or not opening or self.last_error != str(exc):
             log.warning("%s: %s (%s); retrying with backoff", self.name,
                         "open failed" if opening else "device lost", exc)
+        up_s = 0.0
         if self.state is LinkState.OPEN:
             self.failures += 1
+            up_s = self.clock() - self._opened_at
         self.last_error = str(exc)
         try:
             self.inner.close()
         except DEVICE_ERRORS:
             pass
         self.state = LinkState.WAITING
-        self._retry_at = self.clock() + self.backoff.next_delay()
+        self._retry_at = self.clock() + self.backoff.delay_after(up_s)
 
     def _ready(self) -> bool:
         if self.state is LinkState.OPEN:

@@ -199,6 +199,7 @@ class NtripClient:
         self._forward = forward
         self._gga = gga
         self._backoff = backoff or Backoff()
+        self._streaming_since: float | None = None  # monotonic s the current stream began
         self._stats = CorrectionStats()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -256,7 +257,9 @@ class NtripClient:
                     self._stats.last_error = str(exc)
                     self._stats.state = (NtripState.UNAUTHORIZED if unauthorized
                                          else NtripState.WAITING)
-                delay = self._backoff.next_delay()
+                up_s = 0.0 if self._streaming_since is None else time.monotonic() - self._streaming_since
+                self._streaming_since = None
+                delay = self._backoff.delay_after(up_s)
                 log.warning("NTRIP %s: %s; reconnecting in %.1f s", where, exc, delay)
                 self._stop.wait(delay)
 
@@ -325,7 +328,7 @@ class NtripClient:
         with self._lock:
             self._stats.state = NtripState.STREAMING
             self._stats.connects += 1
-        self._backoff.reset()
+        self._streaming_since = time.monotonic()  # the backoff restarts only after a stable stream
         next_gga = time.monotonic()
         data: bytes | None = first
         deadline = time.monotonic() + self.config.read_timeout

@@ -1,0 +1,56 @@
+"""A PPS source whose thread dies while running (the device unplugged: EIO) is started again
+with backoff from the daemon's status loop, and the status topic says so."""
+
+import asyncio
+
+from surveynav.errors import DriverError
+from surveynav.service.daemon import Daemon
+
+from service_fakes import FakeEngine
+from test_daemon_outputs import _settings
+
+
+class _DyingPps:
+    """Stands in for SerialDcdPps/KernelPps: start() runs a 'thread' the test can kill."""
+
+    def __init__(self) -> None:
+        self.starts = 0
+        self.alive = False
+        self.error: DriverError | None = None
+
+    def start(self, on_edge) -> None:
+        self.starts += 1
+        self.alive, self.error = True, None
+
+    def die(self) -> None:
+        self.alive, self.error = False, DriverError("serial PPS (DCD) /dev/ttyS0: Input/output error")
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        self.alive = False
+
+
+def test_a_pps_thread_that_dies_is_restarted_with_backoff(tmp_path):
+    pps = _DyingPps()
+
+    async def main():
+        daemon = Daemon(_settings(tmp_path, 18), pps_source=pps, engine=FakeEngine())
+        daemon._loop = asyncio.get_running_loop()
+        daemon._start_pps(daemon._backoff())
+        assert pps.starts == 1
+        daemon._supervise_pps()  # alive: nothing to do
+        assert pps.starts == 1 and daemon.pps_restarts == 0
+        pps.die()
+        daemon._supervise_pps()
+        daemon._supervise_pps()  # already scheduled: not twice
+        assert daemon.pps_restarts == 1 and "Input/output" in daemon.pps_error
+        await asyncio.sleep(1.0)  # reopen_min_s 0.5 s (+- jitter)
+        assert pps.starts == 2 and pps.alive
+        status = {}
+        daemon.observers = (None, status.update)
+        daemon._publish_status()
+        daemon.publisher.close()
+        return status
+
+    status = asyncio.run(main())
+    assert status["time_sync"]["pps_restarts"] == 1
+    assert "Input/output" in status["time_sync"]["pps_error"]
