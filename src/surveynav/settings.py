@@ -204,8 +204,14 @@ def _gnss(s: TomlSection) -> GnssSettings:
 def _corrections(s: TomlSection) -> CorrectionSettings:
     enabled = s.bool("enabled", False)
     caster = s.str("caster", "")
-    if enabled and not caster.startswith(("ntrip://", "ntrips://", "tcp://")):
-        raise s.error("caster", caster, "expected ntrip://host:port/MOUNTPOINT")
+    if enabled:
+        from .errors import DriverError
+        from .transports.ntrip import parse_ntrip_url
+
+        try:  # the client's own parser: what passes here is what the daemon can connect to
+            parse_ntrip_url(caster)
+        except DriverError as exc:
+            raise s.error("caster", caster, str(exc).removeprefix(f"{caster}: ")) from None
     cred = s.str("credentials_file", "")
     out = CorrectionSettings(enabled, caster, _path(s, cred) if cred else None)
     if enabled and out.credentials_file is not None and not out.credentials_file.is_file():

@@ -61,6 +61,28 @@ def test_errors_name_file_key_value(tmp_path, old, new, key):
     assert exc.value.key == key and str(path) in str(exc.value)
 
 
+@pytest.mark.parametrize("caster, why", [
+    ("ntrips://caster.example.net:443/MOUNT", "expected ntrip://"),  # TLS: not supported
+    ("tcp://192.0.2.1:2101", "expected ntrip://"),
+    ("ntrip://caster.example.net:2101/MOUNT?version=3", "version"),
+    ("ntrip://caster.example.net:2101/", "expected ntrip://"),  # no mountpoint
+])
+def test_a_caster_the_client_cannot_use_stops_start_up(tmp_path, caster, why):
+    """The caster URL is checked by the NTRIP client's own parser at start-up, not when the
+    client first connects (then the daemon had already started, and stopped)."""
+    text = EXAMPLE.read_text()
+    start = text.index("[corrections]")
+    section = text[start:text.index("\n[", start + 1)]
+    lines = [line for line in section.splitlines()
+             if not line.startswith(("enabled", "caster", "credentials_file"))]
+    lines.insert(1, f'enabled = true\ncaster = "{caster}"')
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(section, "\n".join(lines)).replace('"../drivers/', f'"{ROOT}/drivers/'))
+    with pytest.raises(ConfigError) as exc:
+        load_settings(path)
+    assert exc.value.key == "corrections.caster" and why in str(exc.value), str(exc.value)
+
+
 def test_run_exits_nonzero_on_a_bad_config(tmp_path):
     path = _edit(tmp_path, "rate_hz = 100.0 ", "rate_hz = -5.0 ")
     out = subprocess.run([sys.executable, "-m", "surveynav.cli", "run", "--config", str(path)],
