@@ -73,3 +73,37 @@ def test_a_silent_udp_bridge_is_rebound_and_heard_again():
 
     asyncio.run(scenario())
     assert got[0] == b"one" and b"two" in got
+
+
+def test_can_frames_are_stamped_with_their_receive_time():
+    """python-can's Message.timestamp (wall s; the kernel's on SocketCAN) is carried over to the
+    monotonic clock, so a frame the loop takes late keeps its arrival time; absurd stamps are
+    not believed."""
+    from surveynav.service.sources import arrival_ns
+
+    now_ns, wall = 5_000_000_000, 1_700_000_000.0
+    assert abs(arrival_ns(wall - 0.012, now_ns=now_ns, wall_s=wall) - (now_ns - 12_000_000)) < 1000
+    assert arrival_ns(wall + 0.5, now_ns=now_ns, wall_s=wall) == now_ns  # from the future
+    assert arrival_ns(0.0, now_ns=now_ns, wall_s=wall) == now_ns  # no stamp
+    got = []
+
+    async def scenario():
+        loop = asyncio.get_running_loop()
+        src = CanSource("wheel", "virtual", "surveynav-test-stamps",
+                        lambda raw, ns: got.append(ns))
+        src.start(loop)
+        tx = can.Bus(interface="virtual", channel="surveynav-test-stamps")
+        try:
+            import time
+
+            sent = time.monotonic_ns()
+            tx.send(can.Message(arbitration_id=0x621, data=b"\x01", is_extended_id=False))
+            time.sleep(0.05)  # the loop is blocked: the callback runs >= 50 ms after arrival
+            await asyncio.sleep(0.1)
+            return sent
+        finally:
+            tx.shutdown()
+            src.close()
+
+    sent = asyncio.run(scenario())
+    assert len(got) == 1 and abs(got[0] - sent) < 10_000_000, (got[0] - sent) / 1e6

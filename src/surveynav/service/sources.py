@@ -12,7 +12,9 @@
 * Thread-based sources (PPS on TIOCMIWAIT, the NTRIP client) hand their events over with
   ``loop.call_soon_threadsafe``.
 
-Every callback receives ``(raw, host_ns)`` with ``host_ns = time.monotonic_ns()`` at arrival.
+Every callback receives ``(raw, host_ns)`` with ``host_ns`` the host monotonic ns at arrival:
+``time.monotonic_ns()`` when the loop reads a stream, the frame's own receive time for CAN
+(:func:`arrival_ns`).
 """
 
 from __future__ import annotations
@@ -124,6 +126,26 @@ class StreamSource:
         self.link.close()
 
 
+# s, the oldest a frame's own receive time may be and still be believed (older: a stamp from
+# another clock, or none; the frame is then stamped when the loop takes it)
+_MAX_FRAME_AGE_S = 1.0
+
+
+def arrival_ns(frame_time_s: float, *, now_ns: int | None = None,
+               wall_s: float | None = None) -> int:
+    """Host monotonic ns at which a CAN frame arrived, from python-can's ``Message.timestamp``
+    (wall-clock s: SocketCAN's kernel receive time, the send time on a virtual bus) rather than
+    from when the asyncio callback ran: the loop's own stalls (milliseconds) would otherwise
+    enter the wheel-speed intervals. A stamp in the future or older than _MAX_FRAME_AGE_S is
+    not believed."""
+    now_ns = time.monotonic_ns() if now_ns is None else now_ns
+    wall_s = time.time() if wall_s is None else wall_s
+    age_s = wall_s - frame_time_s
+    if not 0.0 <= age_s <= _MAX_FRAME_AGE_S:
+        return now_ns
+    return now_ns - round(age_s * 1e9)
+
+
 def can_frame_bytes(msg) -> bytes:
     """A python-can Message as the 16 bytes of a SocketCAN ``struct can_frame``."""
     can_id = msg.arbitration_id | (CAN_EFF_FLAG if msg.is_extended_id else 0)
@@ -178,7 +200,7 @@ class CanSource:
     def _on_message(self, msg) -> None:
         if msg.is_error_frame or msg.is_remote_frame:
             return
-        self.on_bytes(can_frame_bytes(msg), time.monotonic_ns())
+        self.on_bytes(can_frame_bytes(msg), arrival_ns(msg.timestamp))
 
     def _failed(self, exc: BaseException) -> None:
         log.warning("%s: CAN %s/%s failed (%s); retrying with backoff", self.name,
