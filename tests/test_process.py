@@ -31,7 +31,18 @@ def test_process_writes_solution_and_json(dataset, tmp_path, capsys):
     assert report["duration_s"] == pytest.approx(149.52, abs=0.01)
     assert report["realtime_factor"] == pytest.approx(report["duration_s"] / report["wall_s"])
     assert [(o["start_s"], o["end_s"]) for o in report["outages"]] == [(85.0, 95.0), (120.0, 130.0)]
-    assert all(o["max_horizontal_error_m"] >= 0.0 for o in report["outages"])
+    assert all(o["max_horizontal_error_m"] > 0.0 for o in report["outages"])
+    # the outages really drop the fixes: no DGPS-aided solution inside them (once the filter's
+    # gnss_timeout_s, 2.5 s, has passed without a fix)
+    from surveynav.dataset import load_dataset
+    from surveynav.types import NavMode
+
+    t0 = load_dataset(dataset).imu[0].t
+    sols = read_solutions_csv(csv)
+    for a, b in ((85.0, 95.0), (120.0, 130.0)):
+        inside = [s.mode for s in sols if t0 + a + 3.0 < s.t < t0 + b]
+        assert inside and NavMode.DGPS_INS not in inside, (a, set(inside))
+    assert any(s.mode is NavMode.DGPS_INS for s in sols if t0 + 100.0 < s.t < t0 + 115.0)
     # 90 s of driving with DGPS (0.76 m per axis) and the Table 1 IMU: metres, not tens of metres
     assert report["horizontal_rms_m"] < 3.0 and report["cep50_m"] < 3.0
     assert report["outage_max_horizontal_rms_m"] < 5.0
@@ -85,6 +96,11 @@ def test_process_given_initial_state(dataset, tmp_path):
     first = read_solutions_csv(given / "solution_proposed.csv")[0]
     assert first.t == pytest.approx(tr.t[i] + 0.01, abs=1e-6)
     assert report["horizontal_rms_m"] < 3.0
+    # the fixes before t are not fed (they were, extrapolated over seconds, and mostly rejected)
+    inn = report["innovations"]
+    assert inn["gnss_rejected"] <= 2, inn
+    fixes_after = sum(1 for f in load_dataset(given).gnss if f.t > tr.t[i])
+    assert inn["gnss_accepted"] + inn["gnss_rejected"] <= fixes_after
 
 
 def test_speed_odometer_at_200_hz(tmp_path):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -95,14 +96,19 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     if arrivals is None:
         start = 0
         init = dataset.config.initial
+        t_init = -math.inf
         if init is not None:
             engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll,
                               init.pitch, init.heading)
+            t_init = init.t
             while start < len(imu) and imu[start].t <= init.t:
                 start += 1
-        gnss = [f for f in dataset.gnss if not _in_windows(f.t - t0, gnss_outages)]
-        wheel = (dataset.wheel or []) if use_odometer else []
-        odo = (dataset.odometer or []) if use_odometer else []
+        # Started from a given state at t_init: what was measured before it is history, as live
+        # (the daemon refuses it as late); fed, it would be extrapolated over seconds, rejected
+        # by the gate and counted, or worse accepted.
+        gnss = [f for f in dataset.gnss if f.t > t_init and not _in_windows(f.t - t0, gnss_outages)]
+        wheel = [w for w in dataset.wheel or [] if w.t > t_init] if use_odometer else []
+        odo = [o for o in dataset.odometer or [] if o.t > t_init] if use_odometer else []
     began = time.perf_counter()
     with collector_paused():
         if arrivals is not None:
