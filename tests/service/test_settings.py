@@ -19,6 +19,7 @@ EXAMPLE = ROOT / "config" / "vehicle.example.toml"
 def test_shipped_configs_load():
     ex = load_settings(EXAMPLE)
     assert ex.imu.protocol is ImuProtocol.CH10 and ex.publish.endpoint == "tcp://127.0.0.1:5557"
+    assert ex.imu.mounting_rpy_deg is None  # the example keeps the message map's [mounting]
     demo = load_settings(ROOT / "config" / "demo.toml")
     assert demo.engine.align_s == 15.0
     assert demo.engine.gnss_lever_arm_b == (0.3, -0.1, -1.2)
@@ -148,3 +149,41 @@ def test_example_installed_as_the_docs_say_loads(tmp_path, doc):
     with pytest.raises(ConfigError) as exc:
         load_settings(etc / "vehicle.toml")
     assert exc.value.key == "wheel.dbc"
+
+
+def test_the_examples_vehicle_dbc_block_works_with_the_shipped_dbc(tmp_path):
+    """The commented [wheel] block for a vehicle CAN names signals of vehicle-vw-example.dbc:
+    uncommented, the config loads, the daemon's wheel channel builds, and frames decode."""
+    import cantools
+
+    from surveynav.service.recipe import build_channels
+
+    text = EXAMPLE.read_text()
+    start = text.index("# Any other DBC")
+    block = text[start:text.index("\n[", start)]
+    import re
+
+    keys = "\n".join(line[2:].split("#")[0].rstrip() for line in block.splitlines()
+                     if re.match(r"# \w+ = ", line) and not line.startswith("# status"))
+    body = (text[:start] + keys + text[start + len(block):]).replace(
+        'dbc = "../drivers/wheel-encoder.dbc"', 'dbc = "../drivers/vehicle-vw-example.dbc"')
+    path = tmp_path / "config" / "vehicle.toml"
+    path.parent.mkdir()
+    path.write_text(body.replace('"../drivers/', f'"{ROOT}/drivers/'))
+    settings = load_settings(path)
+    wheel = build_channels(settings)["wheel"]
+    db = cantools.database.load_file(ROOT / "drivers" / "vehicle-vw-example.dbc")
+    msg = db.get_message_by_name("WheelPulses")
+    signals = {"Checksum": 0, "Counter": 1, "Pulses_FL": 10, "Pulses_FR": 10, "Pulses_RL": 10,
+               "Pulses_RR": 12, "Direction": 1}
+    from surveynav.service.sources import CAN_FRAME
+
+    records = []
+    for k, (rl, rr, direction) in enumerate([(10, 12, 1), (20, 22, 1), (25, 27, 2)]):
+        data = msg.encode({**signals, "Counter": k, "Pulses_RL": rl, "Pulses_RR": rr,
+                           "Direction": direction})
+        records += wheel.parse(CAN_FRAME.pack(msg.frame_id, len(data), data.ljust(8, b"\0")))
+    counts = [r.count for r in records]
+    # the first frame is the baseline; then the mean of the two rear counters' pulses (they
+    # count up either way), subtracted while Direction says reverse (2)
+    assert counts == [10, 5], counts
