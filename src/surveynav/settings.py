@@ -96,6 +96,7 @@ class WheelSettings:
 class PpsSettings:
     source: PpsSource
     device: str
+    message_late_s: float = 0.0  # s, extra lateness of the receiver's time messages after the edge
 
 
 @dataclass(frozen=True, slots=True)
@@ -236,7 +237,7 @@ def _wheel(s: TomlSection) -> WheelSettings:
 
 def _pps(s: TomlSection) -> PpsSettings:
     src = PpsSource(s.str("source", "none", choices=tuple(p.value for p in PpsSource)))
-    out = PpsSettings(src, s.str("device", ""))
+    out = PpsSettings(src, s.str("device", ""), s.float("message_late_s", 0.0, min=0.0, max=0.99))
     if src in (PpsSource.SERIAL_DCD, PpsSource.KERNEL) and not out.device:
         raise s.error("device", "", f"required for source = {src.value}")
     s.finish()

@@ -54,3 +54,16 @@ def test_a_pps_thread_that_dies_is_restarted_with_backoff(tmp_path):
     status = asyncio.run(main())
     assert status["time_sync"]["pps_restarts"] == 1
     assert "Input/output" in status["time_sync"]["pps_error"]
+
+
+def test_message_late_s_reaches_the_pps_labeler(tmp_path):
+    """[pps] message_late_s (a receiver that sends an edge's time after the next edge)."""
+    from dataclasses import replace
+
+    settings = _settings(tmp_path, 18)
+    settings = replace(settings, pps=replace(settings.pps, message_late_s=0.5))
+    daemon = Daemon(settings, engine=FakeEngine())
+    try:
+        assert daemon.timekeeper.labeler.config.message_late_ns == 500_000_000
+    finally:
+        daemon.publisher.close()

@@ -54,6 +54,7 @@ def _edit(tmp_path, old, new):
     ("align_s = 60.0", "align_s = -3.0", "filter.align_s"),
     ("gate_probability = 0.9999", "gate_probability = 5.0", "filter.gate_probability"),
     ("vms_sigma_m_s = 0.05", "vms_sigma_m_s = -1.0", "filter.vms_sigma_m_s"),
+    ("message_late_s = 0.0 ", "message_late_s = 1.5 ", "pps.message_late_s"),
 ])
 def test_errors_name_file_key_value(tmp_path, old, new, key):
     path = _edit(tmp_path, old, new)

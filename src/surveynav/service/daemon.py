@@ -97,7 +97,8 @@ class Daemon:
         self.rawlog = self._make_log(extra_metadata or {})
         self.timekeeper = TimeKeeper(
             settings.pps.source is not PpsSource.NONE,
-            gnss_latency_ns=round(settings.gnss.nmea_latency_s * 1e9) if settings.gnss else 0)
+            gnss_latency_ns=round(settings.gnss.nmea_latency_s * 1e9) if settings.gnss else 0,
+            message_late_ns=round(settings.pps.message_late_s * 1e9))
         channels = build_channels(settings)
         stampings = {n: Stamping(c.kind, self.timekeeper.host, _rate(settings, n),
                                  _latency(settings, n)) for n, c in channels.items()}

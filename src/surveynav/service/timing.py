@@ -4,15 +4,16 @@ from the arrival of the receiver's fixes.
 With PPS (the normal case) every edge is labelled with its GPS second by
 :class:`~surveynav.timesync.PpsLabeler` from the fixes' arrival and fed to the host
 :class:`~surveynav.timesync.ClockModel`. Without PPS the host model is fitted directly on
-(arrival - latency, fix time) pairs: tolerant thresholds, since NMEA arrival jitters by
-milliseconds, and the state never better than LOCKING to say so.
+(arrival - latency, fix time) pairs, with tolerant thresholds since NMEA arrival jitters by
+milliseconds: LOCKED then means a fit within 20 ms rms (not the microseconds of PPS), and the
+status topic's ``time_sync.source`` says ``nmea``.
 """
 
 from __future__ import annotations
 
 from ..timesync.clock import ClockConfig, ClockModel, SyncState
 from ..timesync.gpstime import NS_PER_S, gps_s_to_ns
-from ..timesync.labeler import PpsLabeler, TimeMessage
+from ..timesync.labeler import LabelerConfig, PpsLabeler, TimeMessage
 from ..types import GnssFix, PpsEdge
 
 # Fitting the host clock on NMEA arrival: a receiver's output jitters by a few ms and a loaded
@@ -31,13 +32,15 @@ class TimeKeeper:
     ----------
     use_pps : True when a PPS source feeds :meth:`on_pps`.
     gnss_latency_ns : without PPS, how long after its epoch a fix reaches the host, ns.
+    message_late_ns : with PPS, how much later than usual the receiver's time messages come
+        (``[pps] message_late_s``; a receiver that sends its NMEA half a second after the edge).
     """
 
-    def __init__(self, use_pps: bool, gnss_latency_ns: int = 0) -> None:
+    def __init__(self, use_pps: bool, gnss_latency_ns: int = 0, message_late_ns: int = 0) -> None:
         self.use_pps = use_pps
         self.gnss_latency_ns = gnss_latency_ns
         self.host = ClockModel(None if use_pps else _NMEA_CLOCK, name="host")
-        self.labeler = PpsLabeler()
+        self.labeler = PpsLabeler(LabelerConfig(message_late_ns=message_late_ns))
         self.edges = 0
         self.edges_rejected = 0
 
