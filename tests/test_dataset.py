@@ -120,3 +120,58 @@ def test_speed_odometer_folder_carries_no_encoder_geometry(drive, tmp_path):
     write_dataset(drive, tmp_path / "counts", OdometerFile.COUNTS)
     assert "pulses_per_rev = " in (tmp_path / "counts" / "dataset.toml").read_text()
     assert load_dataset(tmp_path / "speed").odometer
+
+
+def _shift_times(src, dst, offset_s: float) -> None:
+    """Copy a data set with every time stamp moved by ``offset_s`` and taken modulo one week,
+    as a recording made over the end of a GPS week has it (the truth's week column follows)."""
+    import re
+
+    week = 604800.0
+    dst.mkdir()
+
+    def moved(t: float) -> float:
+        return (t + offset_s) % week
+
+    for f in src.iterdir():
+        text = f.read_text()
+        if f.name == "dataset.toml":
+            text = re.sub(r"(motion_start_t_s = )([0-9.]+)",
+                          lambda m: f"{m.group(1)}{moved(float(m.group(2))):.6f}", text)
+        elif f.name == "truth.txt":
+            rows = []
+            for line in text.splitlines():
+                w, t, rest = line.split(" ", 2)
+                total = float(w) * week + float(t) + offset_s
+                rows.append(f"{int(total // week)} {total % week:.6f} {rest}")
+            text = "\n".join(rows) + "\n"
+        elif f.suffix == ".txt":
+            text = "\n".join(f"{moved(float(line.split(' ', 1)[0])):.6f} {line.split(' ', 1)[1]}"
+                             for line in text.splitlines() if line and not line.startswith("#")) + "\n"
+        (dst / f.name).write_text(text)
+
+
+def test_a_data_set_over_the_end_of_a_gps_week_runs_as_if_it_did_not(tmp_path):
+    """Seconds of the week restart at 0 after 604799.99; the loader unwraps them against the
+    first IMU sample, and the run gives the same solutions (a week later) as the same data
+    inside one week. Before, every row after the wrap was dropped as 'time not increasing'."""
+    from surveynav.dataset import run_engine
+
+    src = tmp_path / "inside"
+    write_dataset(simulate(load_scenario("short"), 2, duration_s=100.0), src)
+    t0 = load_dataset(src).imu[0].t
+    offset = 604800.0 - 80.0 - t0  # the week ends 80 s in, after the vehicle starts moving
+    over = tmp_path / "over"
+    _shift_times(src, over, offset)
+    a, b = load_dataset(src), load_dataset(over)
+    assert min(s.t for s in b.imu[-10:]) > 604800.0  # unwrapped, not dropped
+    assert len(b.imu) == len(a.imu) and len(b.gnss) == len(a.gnss) and len(b.wheel) == len(a.wheel)
+    assert b.config.motion_start_t == pytest.approx(a.config.motion_start_t + offset, abs=1e-5)
+    assert b.truth.t[-1] == pytest.approx(a.truth.t[-1] + offset, abs=1e-5)
+    ra, rb = run_engine(a), run_engine(b)
+    assert len(ra.solutions) == len(rb.solutions) > 1000
+    last_a, last_b = ra.solutions[-1], rb.solutions[-1]
+    assert last_b.t == pytest.approx(last_a.t + offset, abs=1e-5)
+    # (the same to centimetres: the shifted time stamps round differently in their last digits)
+    assert math.isclose(last_a.lat, last_b.lat, abs_tol=1e-8)
+    assert math.isclose(last_a.lon, last_b.lon, abs_tol=1e-8)

@@ -50,7 +50,7 @@ import numpy as np
 from .config import TomlSection, load_toml
 from .errors import DatasetError
 from .sim.drive import SimDrive, Truth
-from .types import FixQuality, GnssFix, ImuSample, OdometerSpeed, WheelTicks
+from .types import SECONDS_PER_WEEK, FixQuality, GnssFix, ImuSample, OdometerSpeed, WheelTicks
 
 _log = logging.getLogger(__name__)
 DEG = math.pi / 180.0
@@ -224,14 +224,34 @@ def read_table(path: Path, columns: tuple[int, ...], dtype=float) -> np.ndarray:
     return data
 
 
-def _clean(path: Path, data: np.ndarray, tcol: int = 0) -> np.ndarray:
+HALF_WEEK_S = SECONDS_PER_WEEK / 2
+
+
+def unwrap_week(t: float, t_ref: float) -> float:
+    """A seconds-of-week time stamp made continuous with ``t_ref`` (the data set's first IMU
+    sample): a set recorded over the end of a GPS week restarts at 0 after 604799.9, and those
+    times get a week added (more than half a week before the reference means after the wrap)."""
+    return t + SECONDS_PER_WEEK if 0.0 <= t < SECONDS_PER_WEEK and t < t_ref - HALF_WEEK_S else t
+
+
+def _clean(path: Path, data: np.ndarray, tcol: int = 0, t_ref: float | None = None) -> np.ndarray:
     """Drop rows with non-finite numbers or a time not after the previous kept one.
 
     Recorded logs do repeat or reorder a sample now and then; those are dropped with a warning
-    (logged, naming the file and the first line) instead of stopping the whole run.
+    (logged, naming the file and the first line) instead of stopping the whole run. Seconds of
+    the week that wrap at the end of the week are unwrapped first (:func:`unwrap_week`, with
+    ``t_ref`` the data set's first IMU time; the IMU file's own first time for itself).
     """
     if data.shape[0] == 0:
         return data
+    col = data[:, tcol]
+    if t_ref is None:
+        t_ref = float(col[0]) if np.isfinite(col[0]) else math.inf
+    if math.isfinite(t_ref) and t_ref < SECONDS_PER_WEEK:
+        wrapped = (col >= 0.0) & (col < SECONDS_PER_WEEK) & (col < t_ref - HALF_WEEK_S)
+        if wrapped.any():
+            data = data.copy()
+            data[wrapped, tcol] += SECONDS_PER_WEEK
     finite = np.isfinite(data).all(axis=1)
     t = np.where(finite, data[:, tcol], -np.inf)
     prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], t[:-1]]))
@@ -254,12 +274,13 @@ def read_imu(path: Path) -> list[ImuSample]:
     return [ImuSample(r[0], (r[1], r[2], r[3]), (r[4], r[5], r[6])) for r in rows]
 
 
-def read_gnss(path: Path, status_path: Path) -> list[GnssFix]:
-    data = _clean(path, read_table(path, (7, 13)))
+def read_gnss(path: Path, status_path: Path, t_ref: float | None = None) -> list[GnssFix]:
+    data = _clean(path, read_table(path, (7, 13)), t_ref=t_ref)
     status = {}
     if status_path.exists():
         st = read_table(status_path, (5,))
-        status = {row[0]: row for row in st.tolist()}
+        ref = t_ref if t_ref is not None else (float(data[0, 0]) if len(data) else math.inf)
+        status = {unwrap_week(row[0], ref): row for row in st.tolist()}
     fixes = []
     for r in data.tolist():
         sig = (r[4], r[5], r[6]) if min(r[4:7]) > 0.0 else None
@@ -274,9 +295,9 @@ def read_gnss(path: Path, status_path: Path) -> list[GnssFix]:
     return fixes
 
 
-def read_truth(path: Path) -> Truth:
+def read_truth(path: Path, t_ref: float | None = None) -> Truth:
     """Read a KF-GINS truth.nav style file (11 columns, degrees)."""
-    d = _clean(path, read_table(path, (11,)), tcol=1)
+    d = _clean(path, read_table(path, (11,)), tcol=1, t_ref=t_ref)
     return Truth(t=d[:, 1].copy(), lat=d[:, 2] * DEG, lon=d[:, 3] * DEG, h=d[:, 4].copy(),
                  vel_ned=d[:, 5:8].copy(), roll=d[:, 8] * DEG, pitch=d[:, 9] * DEG,
                  heading=np.mod(d[:, 10] * DEG, 2.0 * math.pi))
@@ -297,18 +318,23 @@ def load_dataset(folder, truth_file=None) -> Dataset:
         elif (folder / ODO_FILE).exists():
             cfg = replace(cfg, odometer=OdometerFile.SPEED)
     imu = read_imu(folder / IMU_FILE)
-    gnss = read_gnss(folder / GNSS_FILE, folder / STATUS_FILE)
+    t_ref = imu[0].t  # seconds of the week past the week's end are unwrapped against it
+    gnss = read_gnss(folder / GNSS_FILE, folder / STATUS_FILE, t_ref)
     wheel = odometer = None
     if cfg.odometer is OdometerFile.COUNTS:
-        d = _clean(folder / WHEEL_FILE, read_table(folder / WHEEL_FILE, (2,)))
+        d = _clean(folder / WHEEL_FILE, read_table(folder / WHEEL_FILE, (2,)), t_ref=t_ref)
         wheel = [WheelTicks(t, int(round(c))) for t, c in d.tolist()]
     elif cfg.odometer is OdometerFile.SPEED:
-        d = _clean(folder / ODO_FILE, read_table(folder / ODO_FILE, (2,)))
+        d = _clean(folder / ODO_FILE, read_table(folder / ODO_FILE, (2,)), t_ref=t_ref)
         odometer = [OdometerSpeed(t, v) for t, v in d.tolist()]
+    if cfg.initial is not None and unwrap_week(cfg.initial.t, t_ref) != cfg.initial.t:
+        cfg = replace(cfg, initial=replace(cfg.initial, t=unwrap_week(cfg.initial.t, t_ref)))
+    if cfg.motion_start_t is not None:
+        cfg = replace(cfg, motion_start_t=unwrap_week(cfg.motion_start_t, t_ref))
     truth_path = Path(truth_file) if truth_file else folder / TRUTH_FILE
     if truth_file and not truth_path.exists():
         raise DatasetError(f"{truth_path}: file not found")
-    truth = read_truth(truth_path) if truth_path.exists() else None
+    truth = read_truth(truth_path, t_ref) if truth_path.exists() else None
     return Dataset(imu=imu, gnss=gnss, wheel=wheel, odometer=odometer, truth=truth, config=cfg,
                    folder=folder)
 

@@ -16,9 +16,16 @@ GPS_EPOCH = _dt.datetime(1980, 1, 6, tzinfo=_dt.timezone.utc)
 LEAP_SECONDS = 18
 
 
+# Time stamps below this are seconds from the start of a GPS week (a data set's seconds of the
+# week, past 604800 where the set runs over the end of its week: surveynav.dataset unwraps
+# them), not seconds since 1980 (which are over 1.4e9 for any data of this century).
+RELATIVE_MAX_S = 52 * SECONDS_PER_WEEK
+
+
 def is_seconds_of_week(t: float) -> bool:
-    """True if ``t`` (s) is small enough to be seconds of a GPS week rather than since 1980."""
-    return 0.0 <= t < SECONDS_PER_WEEK
+    """True if ``t`` (s) is seconds from the start of a GPS week (of a data set; may run past
+    the week's end) rather than seconds since 1980."""
+    return 0.0 <= t < RELATIVE_MAX_S
 
 
 def gps_to_utc(t: float, *, week: int = 0, leap_seconds: int = LEAP_SECONDS) -> _dt.datetime:
