@@ -116,3 +116,32 @@ def test_xsens_sample_time_fine_wrap_changes_nothing():
     h = pipe.health["imu"]
     assert h.late == h.duplicate == 0, (h.late, h.duplicate)
     assert max(abs(e) for e in errors) < 1e-3
+
+
+def test_kvh_samples_flagged_invalid_are_logged_not_fed():
+    """A KVH 1750 frame whose status byte has a gyro or accelerometer valid bit off is stamped
+    and logged with flag INVALID, counted in sensors.imu.invalid, and not fed to the engine."""
+    from surveynav.service.rawlog import RawFlag
+    from surveynav.sim.imu_encode import kvh_frame
+
+    errors, pipe = run("kvh", seconds=2.0)
+    fed_clean = pipe.fed
+    imu = load_settings(IMU_CONFIGS["kvh"]).imu
+    mount = demo_rig.Mounting.from_euler_deg(*imu.mounting_rpy_deg)
+    tk = TimeKeeper(use_pps=True)
+    for sec in range(math.floor(T0) - 2, math.ceil(T0 + 3) + 1):
+        assert tk.host.add_pps(PpsEdge(sec * 10**9 - HOST_OFFSET_NS, sec, "test"))
+    log = _Stamps()
+    pipe = Pipeline({"imu": ImuChannel(imu)},
+                    {"imu": Stamping(Kind.IMU, tk.host, RATE_HZ, imu.latency_s)}, tk, NullEngine(),
+                    1.0, lambda sol: None, log, nominal_hz={"imu": RATE_HZ})
+    bad = {50, 51, 120}
+    for i in range(200):
+        s = ImuSample(T0 + i / RATE_HZ, (1e-6, -2e-6, 5e-7), (0.001, -0.002, -0.0981), i)
+        frame = kvh_frame(s, i, mounting=mount, status=0x73 if i in bad else 0x77)
+        host_ns = round(s.t * 1e9) - HOST_OFFSET_NS + round(imu.latency_s * 1e9) + PTY_WAKEUP_NS
+        pipe.on_bytes("imu", frame, host_ns)
+    flags = [flag for _t, flag in log.stamps]
+    assert [i for i, f in enumerate(flags) if f is RawFlag.INVALID] == sorted(bad)
+    assert pipe.health["imu"].invalid == 3 and pipe.health["imu"].drops >= 3
+    assert pipe.fed == fed_clean - 3  # 200 frames either way, three of them held back

@@ -28,6 +28,7 @@ class SensorHealth:
     late: int = 0
     duplicate: int = 0
     unstamped: int = 0  # decoded before time sync could stamp them
+    invalid: int = 0  # records the sensor itself flagged invalid (not fed)
     missed: int = 0  # gaps in the sensor's own counter
     last_arrival: float | None = None  # time.monotonic()
     _arrivals: deque = field(default_factory=deque)
@@ -51,8 +52,8 @@ class SensorHealth:
 
     @property
     def drops(self) -> int:
-        """Samples lost or thrown away: counter gaps, late and duplicate arrivals."""
-        return self.missed + self.late + self.duplicate
+        """Samples lost or thrown away: counter gaps, late, duplicate and invalid samples."""
+        return self.missed + self.late + self.duplicate + self.invalid
 
 
 def daemon_mode(engine_mode: NavMode | None, imu_silent: bool, sync: SyncState,

@@ -111,6 +111,10 @@ class Pipeline:
                 stamps.append((math.nan, RawFlag.UNSTAMPED))
                 continue
             self.ever_synced = True
+            if not channel.usable(rec):
+                health.invalid += 1
+                stamps.append((t, RawFlag.INVALID))
+                continue
             outcome = self.merge.push(name, t)
             if outcome is Outcome.ACCEPTED and not self._feed(channel.sample(rec, t), host_ns):
                 self.merge.refused()

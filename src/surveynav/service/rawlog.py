@@ -49,7 +49,8 @@ RAW_ENCODING = "surveynav.raw"
 RAW_SCHEMA_TEXT = (
     b"little-endian: int64 host_ns (CLOCK_MONOTONIC at arrival); uint16 n (samples parsed from "
     b"these bytes); uint8 chunk_flags (1 = IDLE_FLUSH); n x {float64 t_gps_s (NaN: unstamped); "
-    b"uint8 flags (0 = fed to the engine, 1 = LATE, 2 = DUPLICATE, 4 = UNSTAMPED)}; then the "
+    b"uint8 flags (0 = fed to the engine, 1 = LATE, 2 = DUPLICATE, 4 = UNSTAMPED, 8 = INVALID)}; "
+    b"then the "
     b"raw bytes as received (docs/protocol.md)")
 PART_KEY = "surveynav.part"  # metadata: {"run_id": hex, "part": "0", "1", ...} of each file
 GPS_NS = 1_000_000_000
@@ -65,6 +66,7 @@ class RawFlag(enum.IntFlag):
     LATE = 1  # arrived after later samples had been released: not fed to the engine
     DUPLICATE = 2  # repeated time stamp: not fed to the engine
     UNSTAMPED = 4  # no GPS time could be assigned (time sync not locked): not fed
+    INVALID = 8  # the sensor flagged the sample invalid (e.g. a KVH status bit): not fed
 
 
 class LogState(enum.Enum):

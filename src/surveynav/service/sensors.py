@@ -20,6 +20,7 @@ from ..protocols.base import ParserStats
 from ..protocols.ch10_1553 import Ch10Time, Ch10UdpParser, load_ins_map
 from ..protocols.ch10_batch import DatagramBatch
 from ..protocols.imu_frames import ImuRecord, Mounting
+from ..protocols.kvh import STATUS_ALL_VALID as KVH_ALL_VALID
 from ..protocols.nmea import NmeaParser
 from ..settings import ImuProtocol, ImuSettings, GnssSettings
 from ..timesync.stamper import (ArrivalStamper, DeviceStamper, Stamp, TickCounter,
@@ -57,6 +58,10 @@ class Channel:
 
     def flush(self) -> list:
         return []
+
+    def usable(self, record) -> bool:
+        """False for a record its sensor flagged invalid: logged (flag INVALID), not fed."""
+        return True
 
     def sample(self, record, t: float) -> Sample:
         raise NotImplementedError
@@ -113,6 +118,12 @@ class ImuChannel(Channel):
             elif isinstance(rec, Ch10Time):
                 self.time_marks.append(rec)
         return out
+
+    def usable(self, record: ImuRecord) -> bool:
+        """A KVH 1750 sample with a gyro or accelerometer valid bit off carries no measurement
+        on that axis: not fed (the engine bridges the gap from the next sample)."""
+        return not (record.source == "kvh" and record.status is not None
+                    and record.status & KVH_ALL_VALID != KVH_ALL_VALID)
 
     def sample(self, record: ImuRecord, t: float) -> Sample:
         return Sample(self.name, Kind.IMU, t, ImuSample(t, record.dtheta, record.dvel, record.counter))

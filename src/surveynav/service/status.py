@@ -26,6 +26,7 @@ def _sensor(name: str, pipe, daemon, now: float) -> dict:
         "late": h.late,
         "duplicate": h.duplicate,
         "unstamped": h.unstamped,
+        "invalid": h.invalid,
         "frames": ch.stats.frames,
         "bad_frames": ch.stats.bad_frames,
         "bytes": ch.stats.bytes,
