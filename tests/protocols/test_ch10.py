@@ -196,6 +196,11 @@ def test_time_packets_month_year_day_of_year_and_bad_digits():
     assert rec.time == when and rec.gps_ns(18) - 18 * 10**9 == ((when - c10.GPS_EPOCH) // dt.timedelta(microseconds=1)) * 1000
     undated = c10.Ch10Parser(MAP)
     assert feed_in_chunks(undated, day_raw) == [] and undated.undated_time_packets == 1
+    # dated by a nearby date instead (the daemon passes the host's): the nearest year wins, so
+    # day 346 read on 3 January 2027 is still December 2026
+    for near in (dt.date(2026, 10, 1), dt.date(2026, 12, 31), dt.date(2027, 1, 3)):
+        (_, rec), = feed_in_chunks(c10.Ch10Parser(MAP, near=near), day_raw)
+        assert rec.time == when, near
     body[4:6] = struct.pack("<H", 0x0F0F)  # 15 in a BCD digit
     bad = c10.Ch10Parser(MAP, year=2026)
     assert feed_in_chunks(bad, imu_encode.encode_header(h) + bytes(body)) == [] and bad.stats.bad_frames == 1

@@ -188,3 +188,14 @@ def test_the_examples_vehicle_dbc_block_works_with_the_shipped_dbc(tmp_path):
     # the first frame is the baseline; then the mean of the two rear counters' pulses (they
     # count up either way), subtracted while Direction says reverse (2)
     assert counts == [10, 5], counts
+
+
+def test_the_daemons_1553_channel_dates_day_of_year_time_packets():
+    """IRIG-B time packets carry no year: the live channel's parser takes the host's date."""
+    import datetime as dt
+
+    from surveynav.service.sensors import ImuChannel
+
+    channel = ImuChannel(load_settings(ROOT / "config" / "demo.toml").imu)
+    near = channel.parser.packets.near
+    assert near is not None and abs((near - dt.datetime.now(dt.timezone.utc).date()).days) <= 1

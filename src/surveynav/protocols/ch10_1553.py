@@ -33,6 +33,7 @@ datagram per ``feed``. Segmented datagrams (type 1) are counted and dropped.
 
 from __future__ import annotations
 
+import datetime as _dt
 import struct
 from dataclasses import dataclass
 from typing import Iterator
@@ -176,9 +177,13 @@ class Ch10Parser(StreamParser):
     by quantity slot.
     """
 
-    def __init__(self, ins_map: InsMap, *, year: int | None = None) -> None:
+    def __init__(self, ins_map: InsMap, *, year: int | None = None,
+                 near: _dt.date | None = None) -> None:
         self.map = ins_map
-        self.year = year  # dates day-of-year time packets; None: they are counted, not decoded
+        # date day-of-year time packets: the year itself, or a date they are near (the host's);
+        # neither: they are counted, not decoded
+        self.year = year
+        self.near = near
         self.undated_time_packets = 0
         super().__init__()
         self.counter = CounterTracker(ins_map.counter_modulus or 1)
@@ -305,7 +310,8 @@ class Ch10Parser(StreamParser):
 
     def _decode_time(self, rtc: int, body: bytes) -> list[Ch10Time]:
         try:
-            record = parse_time_body(body, rtc * 1_000_000_000 // self.map.rtc_hz, self.year)
+            record = parse_time_body(body, rtc * 1_000_000_000 // self.map.rtc_hz, self.year,
+                                     self.near)
         except ValueError:
             self.stats.bad_frames += 1
             return []
@@ -375,8 +381,9 @@ def _command_key(m: MessageMap) -> int:
 class Ch10UdpParser:
     """One UDP datagram (transfer header format 1 + whole packets) per ``feed``."""
 
-    def __init__(self, ins_map: InsMap, *, year: int | None = None) -> None:
-        self.packets = Ch10Parser(ins_map, year=year)
+    def __init__(self, ins_map: InsMap, *, year: int | None = None,
+                 near: _dt.date | None = None) -> None:
+        self.packets = Ch10Parser(ins_map, year=year, near=near)
         self.stats = self.packets.stats
         self.datagrams_lost = 0
         self.segmented = 0

@@ -48,11 +48,14 @@ def _bcd(word: int, *widths: int) -> list[int]:
     return out
 
 
-def parse_time_body(body: bytes, rtc_ns: int, year: int | None = None) -> Ch10Time | None:
+def parse_time_body(body: bytes, rtc_ns: int, year: int | None = None,
+                    near: _dt.date | None = None) -> Ch10Time | None:
     """CSDW + BCD time words -> Ch10Time; ValueError when the digits are not a valid time.
 
-    The day-of-year format does not carry the year: it is taken from ``year``, and without one
-    the packet cannot be dated (None).
+    The day-of-year format does not carry the year: it is taken from ``year``, else from
+    ``near`` (a date the packet is known to be close to, e.g. the host's: of the years around
+    it, the one that puts the day nearest, so that day 365 read on 1 January is last year's);
+    without either the packet cannot be dated (None).
     """
     if len(body) < 10:
         raise ValueError("time packet too short")
@@ -66,13 +69,22 @@ def parse_time_body(body: bytes, rtc_ns: int, year: int | None = None) -> Ch10Ti
         day, tday, month, tmonth = _bcd(w[2], 4, 2, 4, 1)
         y = _bcd(struct.unpack_from("<H", body, 10)[0], 4, 4, 4, 2)
         date = _dt.date(y[0] + 10 * y[1] + 100 * y[2] + 1000 * y[3], month + 10 * tmonth, day + 10 * tday)
-    elif year is None:
+    elif year is None and near is None:
         return None
     else:
         day, tday, hday = _bcd(w[2], 4, 4, 2)
-        date = _dt.date(year, 1, 1) + _dt.timedelta(days=day + 10 * tday + 100 * hday - 1)
-        if date.year != year:
-            raise ValueError("day of year past the end of the year")
+        doy = day + 10 * tday + 100 * hday
+        if year is None:
+            dates = [_dt.date(y, 1, 1) + _dt.timedelta(days=doy - 1)
+                     for y in (near.year - 1, near.year, near.year + 1)]
+            dates = [d for d, y in zip(dates, (near.year - 1, near.year, near.year + 1)) if d.year == y]
+            if not dates:
+                raise ValueError("day of year past the end of the year")
+            date = min(dates, key=lambda d: abs((d - near).days))
+        else:
+            date = _dt.date(year, 1, 1) + _dt.timedelta(days=doy - 1)
+            if date.year != year:
+                raise ValueError("day of year past the end of the year")
     t = _dt.datetime(date.year, date.month, date.day, hours + 10 * thours, mins + 10 * tmins,
                      sec + 10 * tsec, (tms * 10 + hms * 100) * 1000)
     return Ch10Time(rtc_ns, t, (csdw >> 4) & 0xF, csdw & 0xF)

@@ -12,6 +12,7 @@ the same samples.
 from __future__ import annotations
 
 import dataclasses
+import datetime as _dt
 import enum
 from dataclasses import dataclass
 from typing import Callable
@@ -172,7 +173,9 @@ def _imu_parser(s: ImuSettings):
         ins_map = load_ins_map(str(s.message_map))
         if mounting is not None:
             ins_map = dataclasses.replace(ins_map, mounting=mounting)
-        return Ch10UdpParser(ins_map)
+        # Day-of-year time packets (IRIG-B) carry no year: the host's date supplies it (the
+        # nearest year to it, so a daemon running over New Year dates both sides right).
+        return Ch10UdpParser(ins_map, near=_dt.datetime.now(_dt.timezone.utc).date())
     if s.protocol is ImuProtocol.XSENS:
         from ..protocols.xsens import XsensParser
 
