@@ -126,3 +126,29 @@ def test_can_vehicle_dbc_asc(capsys, tmp_path):
     assert recs[2]["signals"] == pytest.approx({"Speed_FL": 20.0, "Speed_FR": 20.0, "Speed_RL": 15.0,
                                                 "Speed_RR": 0.0}, abs=0.0075)  # km/h, 0.0075 LSB
     assert recs[-1] == {"type": "summary", "records": 3, "bad_frames": 1, "bytes": 25}
+
+
+def test_the_default_message_map_is_where_an_install_puts_drivers():
+    """Outside a checkout `decode ch10` finds the map where pyproject.toml's data-files install
+    drivers/ (<prefix>/share/surveynav/drivers)."""
+    import sys
+    import tomllib
+    from pathlib import Path
+
+    from surveynav.commands import decode
+
+    root = Path(__file__).resolve().parents[1]
+    files = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["data-files"]
+    installed = decode._MAP_PLACES[1]
+    folder = installed.parent.relative_to(Path(sys.prefix)).as_posix()
+    assert f"drivers/{installed.name}" in files[folder]
+    assert all((root / f).is_file() for f in files[folder])
+
+
+def test_config_is_refused_where_it_means_nothing(tmp_path, capsys):
+    from surveynav import cli
+
+    capture = tmp_path / "x.bin"
+    capture.write_bytes(b"\0" * 10)
+    assert cli.main(["decode", "kvh", str(capture), "--config", "map.toml"]) == 2
+    assert "--config" in capsys.readouterr().err

@@ -23,7 +23,11 @@ from ..errors import ConfigError, DatasetError
 
 HELP = "decode a capture (nmea, rtcm3, xsens, kvh, ch10, can) to JSON"
 FORMATS = ("nmea", "rtcm3", "xsens", "kvh", "ch10", "can")
-DEFAULT_INS_MAP = Path(__file__).resolve().parents[3] / "drivers" / "ins-1553.toml"
+# The 1553 message map: drivers/ of a checkout, else where `pip install` puts drivers/
+# (pyproject.toml's data-files: <prefix>/share/surveynav/drivers).
+_MAP_PLACES = (Path(__file__).resolve().parents[3] / "drivers" / "ins-1553.toml",
+               Path(sys.prefix) / "share" / "surveynav" / "drivers" / "ins-1553.toml")
+DEFAULT_INS_MAP = next((p for p in _MAP_PLACES if p.is_file()), _MAP_PLACES[0])
 _CHUNK = 65536  # bytes per read: small enough to stream a long capture, large enough to be fast
 
 
@@ -41,6 +45,9 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     path = Path(args.file)
     if not path.is_file():
         raise DatasetError(f"{path}: no such file")
+    if args.config is not None and args.format != "ch10":
+        raise ConfigError("<command line>", "--config", args.config,
+                          "only ch10 reads a message map (xsens and kvh frames describe themselves)")
     if args.format == "can":
         records, bad, nbytes = _decode_can(path, args.dbc, args.message, out)
     else:
