@@ -96,3 +96,23 @@ def test_serial_schedule_for_the_pty_standin():
     assert [round(t, 9) for t, _ in sched] == [0.0, 0.01, 0.02, 0.03, 0.04]
     out = feed_in_chunks(xsens.XsensParser(), b"".join(f for _, f in sched))
     assert [r.time_ns for _, r in out] == [0, 10_000_000, 20_000_000, 30_000_000, 40_000_000]
+
+
+def test_ned_or_nwu_output_is_counted_not_read_on_the_wrong_axes():
+    """XDI bits 2-3 are the coordinate system: DeltaQ/DeltaV marked NED (0x4) or NWU (0x8) are
+    counted as other_coordinates (the driver expects the default ENU sensor-frame increments),
+    while the precision bits 0-1 alone pick float32 or float64."""
+    import struct
+
+    def frame(dq_xdi: int, dv_xdi: int, code: str = "f") -> bytes:
+        packets = [(dq_xdi, struct.pack(f">4{code}", 1.0, 0.0, 0.0, 0.0)),
+                   (dv_xdi, struct.pack(f">3{code}", 0.0, 0.0, -0.098))]
+        data = b"".join(struct.pack(">HB", x, len(p)) + p for x, p in packets)
+        return imu_encode.xbus_frame(xsens.MID_MTDATA2, data)
+
+    p = xsens.XsensParser()
+    ok = feed_in_chunks(p, frame(xsens.XDI_DELTA_Q | 0x3, xsens.XDI_DELTA_V | 0x3, "d"))
+    assert len(ok) == 1 and math.isclose(ok[0][1].dvel[2], -0.098)
+    for bits in (0x4, 0x8):
+        assert feed_in_chunks(p, frame(xsens.XDI_DELTA_Q | bits, xsens.XDI_DELTA_V | bits)) == []
+    assert p.other_coordinates == 2 and p.incomplete == 2 and p.stats.bad_frames == 0

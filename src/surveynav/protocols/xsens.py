@@ -6,8 +6,11 @@ Xbus frame (all multi-byte fields big-endian)::
 
 The checksum byte makes the sum of every byte from BID to CHECKSUM zero modulo 256 (the preamble is
 not summed). MTData2 (MID 0x36) data are a sequence of packets ``XDI (2) | size (1) | payload``,
-where the low 4 bits of the XDI select the number format (0 = float32, 3 = float64; only those two
-are decoded here) and the remaining bits the quantity:
+where bits 0-1 of the XDI select the number format (0 = float32, 3 = float64; only those two are
+decoded here), bits 2-3 the coordinate system (0 = ENU, the MTi's default, in which DeltaQ and
+DeltaV are the sensor-frame increments this driver expects; 0x4 NED and 0x8 NWU are counted as
+``other_coordinates`` and not decoded, rather than read on the wrong axes) and the remaining bits
+the quantity:
 
 ==========  ==============  ======================================================
 XDI & ~0xF  quantity        payload
@@ -99,6 +102,7 @@ class XsensParser(StreamParser):
         self.counter = CounterTracker(1 << 16)
         self.other_messages = 0  # good Xbus frames that are not MTData2 (acks, errors, wake-up)
         self.incomplete = 0  # MTData2 frames without both DeltaQ and DeltaV
+        self.other_coordinates = 0  # ... because they came in NED/NWU (XDI bits 2-3): reconfigure
 
     def _records(self, frame: bytes) -> Iterator[tuple[bytes, ImuRecord]]:
         record = self._decode(frame)
@@ -160,6 +164,8 @@ class XsensParser(StreamParser):
         self.stats.frames += 1
         if dq is None or dv is None:
             self.incomplete += 1
+            if any((x & 0xC) and (x & 0xFFF0) in (XDI_DELTA_Q, XDI_DELTA_V) for x in packets):
+                self.other_coordinates += 1
             return None
         missed = self.counter.update(counter) if counter is not None else 0
         return ImuRecord(
