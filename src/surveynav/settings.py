@@ -62,6 +62,10 @@ class ImuSettings:
     message_map: Path | None  # ch10: the 1553 message map (drivers/ins-1553.toml)
     mounting_rpy_deg: Vec3 | None  # deg, sensor axes w.r.t. body (None: the driver's own)
     latency_s: float  # s, transport delay subtracted from the arrival time when unstamped
+    # kvh: the output units the unit is configured for (its CONFIG commands): rad or deg for
+    # the angle increments, m/s or g (g*s) for the velocity increments
+    gyro_units: str = "rad"
+    accel_units: str = "m/s"
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,9 +187,16 @@ def _imu(s: TomlSection) -> ImuSettings:
     source = _source(s, default, ("udp", "serial", "tcp", "file"))
     mmap = s.str("message_map", "../drivers/ins-1553.toml")
     mount = s.vec3("mounting_rpy_deg", None) if s.has("mounting_rpy_deg") else None
+    units = {}
+    for key, choices in (("gyro_units", ("rad", "deg")), ("accel_units", ("m/s", "g"))):
+        if s.has(key):
+            if proto is not ImuProtocol.KVH:
+                raise s.error(key, s.str(key, ""), "only for protocol = \"kvh\" (the others "
+                              "say their units in their frames)")
+            units[key] = s.str(key, choices[0], choices=choices)
     out = ImuSettings(proto, source, s.float("rate_hz", 100.0, positive=True, max=2000.0),
                       _path(s, mmap) if proto is ImuProtocol.CH10 else None, mount,
-                      s.float("latency_s", 0.0, min=0.0, max=1.0))
+                      s.float("latency_s", 0.0, min=0.0, max=1.0), **units)
     if out.message_map is not None and not out.message_map.is_file():
         raise s.error("message_map", mmap, "file not found")
     s.finish()

@@ -199,3 +199,26 @@ def test_the_daemons_1553_channel_dates_day_of_year_time_packets():
     channel = ImuChannel(load_settings(ROOT / "config" / "demo.toml").imu)
     near = channel.parser.packets.near
     assert near is not None and abs((near - dt.datetime.now(dt.timezone.utc).date()).days) <= 1
+
+
+def test_kvh_output_units_reach_the_parser_and_the_replay(tmp_path):
+    """A KVH 1750 configured for degrees and g: the daemon's parser scales by them, the replay
+    recipe carries them; the keys are refused for an IMU whose frames say their own units."""
+    import math
+
+    from surveynav.protocols.kvh import STANDARD_GRAVITY
+    from surveynav.service.recipe import channels_from_recipe, recipe
+    from surveynav.service.sensors import ImuChannel
+
+    text = (ROOT / "config" / "demo-kvh.toml").read_text().replace(
+        'gyro_units = "rad"', 'gyro_units = "deg"').replace('accel_units = "m/s"', 'accel_units = "g"')
+    path = tmp_path / "kvh.toml"
+    path.write_text(text.replace('"../drivers/', f'"{ROOT}/drivers/').replace('"../runs/', f'"{tmp_path}/'))
+    settings = load_settings(path)
+    for channel in (ImuChannel(settings.imu), channels_from_recipe(recipe(settings), tmp_path)["imu"]):
+        assert math.isclose(channel.parser.gyro_scale, math.pi / 180.0)
+        assert channel.parser.accel_scale == STANDARD_GRAVITY
+    bad = _edit(tmp_path, "rate_hz = 100.0 ", 'rate_hz = 100.0\ngyro_units = "deg" ')
+    with pytest.raises(ConfigError) as exc:
+        load_settings(bad)
+    assert exc.value.key == "imu.gyro_units" and "kvh" in str(exc.value)

@@ -41,6 +41,7 @@ def recipe(settings: Settings) -> dict:
     r: dict = {
         "imu": {"protocol": imu.protocol.value, "rate_hz": imu.rate_hz,
                 "mounting_rpy_deg": imu.mounting_rpy_deg, "latency_s": imu.latency_s,
+                "gyro_units": imu.gyro_units, "accel_units": imu.accel_units,
                 "message_map_text": imu.message_map.read_text() if imu.message_map else None},
         "engine": engine_config_to_json(settings.engine),
         "initial": dataclasses.asdict(settings.initial) | {"mode": settings.initial.mode.value},
@@ -75,7 +76,7 @@ def channels_from_recipe(r: dict, workdir: Path) -> dict[str, Channel]:
     mount = tuple(imu["mounting_rpy_deg"]) if imu.get("mounting_rpy_deg") else None
     out: dict[str, Channel] = {"imu": ImuChannel(ImuSettings(
         ImuProtocol(imu["protocol"]), Source("", "replay"), imu["rate_hz"], mmap, mount,
-        imu["latency_s"]))}
+        imu["latency_s"], imu.get("gyro_units", "rad"), imu.get("accel_units", "m/s")))}
     if "gnss" in r:
         g = r["gnss"]
         out["gnss"] = GnssChannel(GnssSettings(Source("", "replay"), g["rate_hz"],

@@ -180,9 +180,11 @@ def _imu_parser(s: ImuSettings):
         from ..protocols.xsens import XsensParser
 
         return XsensParser(mounting or Mounting())
-    from ..protocols.kvh import KvhParser
+    from ..protocols.kvh import RAD_PER_DEG, STANDARD_GRAVITY, KvhParser
 
-    return KvhParser(mounting or Mounting())
+    return KvhParser(mounting or Mounting(),
+                     gyro_scale=RAD_PER_DEG if s.gyro_units == "deg" else 1.0,
+                     accel_scale=STANDARD_GRAVITY if s.accel_units == "g" else 1.0)
 
 
 class GnssChannel(Channel):
