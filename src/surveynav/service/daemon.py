@@ -116,6 +116,7 @@ class Daemon:
         self.pps_restarts = 0  # PPS threads that died at run time and were started again
         self._pps_retry: asyncio.TimerHandle | None = None
         self._pps_backoff: Backoff | None = None
+        self._pps_started = 0.0  # monotonic s of the last successful PPS start
         self._loop: asyncio.AbstractEventLoop | None = None
         self._idle: dict[str, asyncio.TimerHandle] = {}
         self.last_status: dict | None = None
@@ -237,6 +238,7 @@ class Daemon:
             return
         self._pps_retry = None
         self._pps_backoff = backoff
+        self._pps_started = time.monotonic()
 
     def _supervise_pps(self) -> None:
         """From the status loop: a PPS thread that died at run time (the device unplugged: EIO)
@@ -250,7 +252,7 @@ class Daemon:
         self.pps_error = str(error)
         self.pps_restarts += 1
         backoff = self._pps_backoff or self._backoff()
-        delay = backoff.next_delay()
+        delay = backoff.delay_after(time.monotonic() - self._pps_started)  # afresh if it ran long
         log.warning("PPS: %s; restarting in %.1f s", error, delay)
         self._pps_retry = self._loop.call_later(delay, self._start_pps, backoff)
 
