@@ -309,3 +309,34 @@ def test_lost_imu_samples_are_bridged_not_integrated_as_a_free_fall():
     assert np.max(np.abs(dv)) < 0.02, dv  # unbridged: ~ 20 x 0.098 m/s down
     d = earth.ned_offset(full.lat, full.lon, full.h, lossy.lat, lossy.lon, lossy.h)
     assert np.max(np.abs(d)) < 0.1, d
+
+
+def test_a_long_imu_gap_restarts_the_filter_instead_of_corrupting_it():
+    """5 s without IMU data while driving (a bridge down), and a 3 h jump of the IMU's time
+    (a time-stamp fault): neither is integrated from one sample. The filter starts again from
+    its attitude and velocity with the initial covariance, keeps producing solutions, never
+    raises, and with DGPS the position is back to metres."""
+    drive = _drive()
+    t_gap = drive.motion_start_t + 40.0
+    keep = [s for s in drive.imu if not t_gap < s.t <= t_gap + 5.0]
+    gapped = dataclasses.replace(drive, imu=keep)
+    eng, sols = _run(gapped, _config(drive))
+    assert eng.imu_restarts == 1
+    after = [s for s in sols if s is not None and s.t > t_gap + 20.0]
+    assert after
+    err = _horizontal_errors(drive, after)
+    assert np.sqrt(np.mean(err ** 2)) < 3.0
+
+    # the IMU's time jumps 3 h ahead (and stays there): samples go on without an exception
+    eng = Engine(_config(drive))
+    tr = drive.truth
+    i = tr.index_at(drive.motion_start_t + 20.0)
+    eng.initialize(tr.t[i], tr.lat[i], tr.lon[i], tr.h[i], tuple(tr.vel_ned[i]), tr.roll[i],
+                   tr.pitch[i], tr.heading[i])
+    imu = [s for s in drive.imu if tr.t[i] < s.t <= tr.t[i] + 4.0]
+    jumped = imu[:200] + [ImuSample(s.t + 10800.0, s.dtheta, s.dvel) for s in imu[200:]]
+    out = [eng.add_imu(s) for s in jumped]
+    assert eng.imu_restarts == 1 and out[-1] is not None
+    assert all(math.isfinite(x) for x in (out[-1].lat, out[-1].lon, out[-1].h))
+    d = earth.ned_offset(tr.lat[i], tr.lon[i], tr.h[i], out[-1].lat, out[-1].lon, out[-1].h)
+    assert math.hypot(d[0], d[1]) < 100.0  # held where it was, not carried 3 h along

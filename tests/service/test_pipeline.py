@@ -127,3 +127,15 @@ def test_status_latency_is_read_to_published_solution():
     for ms in range(1, 201):  # 1 ... 200 ms
         w.add(ms * 1_000_000)
     assert w.take() == {"n": 200, "p50_ms": 100.0, "p99_ms": 198.0, "max_ms": 200.0}
+
+
+def test_an_engine_that_stops_producing_solutions_is_degraded():
+    """The IMU delivers, the engine navigated, but no solution for the sensor timeout (it fails
+    on every sample): DEGRADED, not the engine's last mode."""
+    from surveynav.service.health import daemon_mode
+    from surveynav.timesync.clock import SyncState
+    from surveynav.types import NavMode
+
+    assert daemon_mode(NavMode.DGPS_INS, False, SyncState.LOCKED, True) is NavMode.DGPS_INS
+    assert daemon_mode(NavMode.DGPS_INS, False, SyncState.LOCKED, True,
+                       no_solutions=True) is NavMode.DEGRADED

@@ -51,6 +51,13 @@ _MANOEUVRE_M_S = 10.0  # m/s, velocity change of one manoeuvre
 # 1.5 leaves room for time-stamp jitter; a lost sample makes it 2.
 IMU_GAP_FACTOR = 1.5
 IMU_DT_BLOCK = 256  # samples over which the nominal interval (their smallest) is taken
+# s: the longest gap bridged so; a longer one (the bridge or the port was down, or the IMU's time
+# jumped) cannot be integrated from one sample: the engine restarts there (add_imu)
+IMU_BRIDGE_MAX_S = 0.1
+# s: up to this long a restart carries the position along the last velocity; beyond it the gap
+# is more likely a fault of the IMU's time than a drive, and the position is kept
+IMU_RESTART_CARRY_S = 10.0
+RESTART_TILT_SIGMA_RAD = math.radians(5.0)  # roll/pitch sigma after such a restart
 
 
 class Engine(EngineUpdates):
@@ -95,6 +102,7 @@ class Engine(EngineUpdates):
         self._dt_block_min = math.inf
         self._dt_block_n = 0
         self.imu_gaps = 0  # IMU intervals longer than IMU_GAP_FACTOR nominal: samples were lost
+        self.imu_restarts = 0  # gaps longer than IMU_BRIDGE_MAX_S: the filter started again
         self._reset_accumulators()
         self._u_b_last: tuple[float, np.ndarray] | None = None
         self._last_zupt_t = -math.inf
@@ -198,6 +206,8 @@ class Engine(EngineUpdates):
             if dt == 0.0 and self._t == self.nav.t:
                 return None  # a duplicate of the initial epoch
             raise FilterError(f"IMU sample at {t!r} is not after the previous one at {self._t!r}")
+        if dt > IMU_BRIDGE_MAX_S:
+            return self._restart_after_gap(t, dt)
         self._t = t
         sen = self._sensors
         th, dv = s.dtheta, s.dvel
@@ -229,6 +239,43 @@ class Engine(EngineUpdates):
             self._cycle(t)
         return self._solution(t, gx / dt, gy / dt, gz / dt, ax / dt, ay / dt, az / dt)
 
+    def _restart_after_gap(self, t: float, dt: float) -> None:
+        """No IMU data for ``dt`` > IMU_BRIDGE_MAX_S: nothing says how the vehicle moved, so
+        the filter starts again at ``t`` from what it had (attitude, velocity; the position
+        carried along the velocity for gaps up to IMU_RESTART_CARRY_S), with the initial
+        covariance, so that the next fixes are taken in whole instead of gated out; the sensor
+        error estimates are kept. Counted in ``imu_restarts``; the sample itself is not used.
+        Integrated as it came, the one sample over seconds (or hours, a time-stamp fault)
+        corrupted the state for good."""
+        self.imu_restarts += 1
+        lat, lon, h, vel, roll, pitch, heading, _wander = self.nav.readout()
+        speed = math.hypot(vel[0], vel[1])
+        if dt <= IMU_RESTART_CARRY_S:
+            r_n, r_e = earth.radii(lat)
+            lat += vel[0] * dt / (r_n + h)
+            lon += vel[1] * dt / ((r_e + h) * math.cos(lat))
+            h -= vel[2] * dt
+            reach = speed * dt  # m the vehicle may be off the carried position
+        else:
+            vel = (0.0, 0.0, 0.0)  # more likely a time fault than hours at this speed
+            reach = speed * IMU_RESTART_CARRY_S
+        # What the gap leaves unknown: the position within the distance driven, the velocity to
+        # the speed, the heading entirely (a turn): a heading sigma above COURSE_INIT_SIGMA_RAD
+        # makes the next moving fix set it from the GNSS course (engine_updates._course_init).
+        p0 = initial_p_diag(self.config)
+        for i in (S.DRX, S.DRY, S.DH):
+            p0[i] = max(p0[i], (reach + 1.0) ** 2)
+        for i in (S.DVX, S.DVY, S.DVZ):
+            p0[i] = max(p0[i], (speed + 1.0) ** 2)
+        p0[S.DTZ] = max(p0[S.DTZ], math.pi ** 2)
+        for i in (S.DTX, S.DTY):  # roll and pitch change with the road over a gap too
+            p0[i] = max(p0[i], RESTART_TILT_SIGMA_RAD ** 2)
+        self.nav = nav_state_from_geodetic(t, lat, lon, h, vel, roll, pitch, heading)
+        self._start(t, p0)
+        self._moved = speed > 0.5
+        self._imu_dt, self._dt_block_min, self._dt_block_n = math.inf, math.inf, 0
+        return None
+
     def _set_next_due(self) -> None:
         """Earliest queued measurement time (inf if none): one float compare per IMU sample."""
         g = self._gnss_q[0].t if self._gnss_q else math.inf
@@ -251,8 +298,10 @@ class Engine(EngineUpdates):
         reset = self._update_mode(t)
         if fixes and observations(self.strategy, self.mode).gnss:
             self._course_init(fixes)
+        held = self._hold_unknown_heading()
         p_prior = self._filter.P.copy() if self.history is not None else None
         dx = self._measure(t, fixes, vms)
+        self._release_heading(held)
         if dx is not None:
             self._feedback(dx)
         if vms:  # the start of the next VMS interval

@@ -18,6 +18,9 @@ _TWO_PI = 2.0 * math.pi
 # rad: above this heading sigma the EKF's small-angle linearization is no longer trustworthy
 # (a 5 deg error leaves 0.4 % in sin/cos), so the heading is taken from the GNSS course instead
 COURSE_INIT_SIGMA_RAD = math.radians(5.0)
+# Above this heading sigma the heading is unknown (the engine restarted after a long IMU gap):
+# the course is taken even in a turn, and until then fixes do not update the heading.
+HEADING_UNKNOWN_SIGMA_RAD = math.radians(30.0)
 
 class EngineUpdates:
     """Methods of Engine that deal with measurements and outputs (see engine.py for the state)."""
@@ -48,8 +51,11 @@ class EngineUpdates:
         P = self._filter.P
         if P[S.DTZ, S.DTZ] <= COURSE_INIT_SIGMA_RAD ** 2:
             return
+        unknown = P[S.DTZ, S.DTZ] > HEADING_UNKNOWN_SIGMA_RAD ** 2
         for f in fixes:
-            if f.vel_ned is None or abs(self._rate[2]) > 0.05:  # rad/s: not in a turn
+            # Not in a turn, unless the heading is unknown (a restart after an IMU gap): the
+            # course is then far better than nothing, the car's sideslip a degree or two.
+            if f.vel_ned is None or (abs(self._rate[2]) > 0.05 and not unknown):  # rad/s
                 continue
             speed = math.hypot(f.vel_ned[0], f.vel_ned[1])
             if speed < 5.0:
@@ -70,6 +76,24 @@ class EngineUpdates:
                 P[i, i] = var
             self.course_inits += 1
             return
+
+    def _hold_unknown_heading(self) -> float | None:
+        """While the heading is unknown (no course yet: too slow, or INS/VMS only), keep it out
+        of this cycle's update: its row and column of P are zeroed, so that the gain leaves it
+        alone (neither a fix nor the VMS, whose linearization about a heading tens of degrees
+        off is meaningless, may collapse its variance about a wrong value before the course sets
+        it). Returns the variance to put back after the update (:meth:`_release_heading`)."""
+        P = self._filter.P
+        var = P[S.DTZ, S.DTZ]
+        if var <= HEADING_UNKNOWN_SIGMA_RAD ** 2:
+            return None
+        P[S.DTZ, :] = 0.0
+        P[:, S.DTZ] = 0.0
+        return float(var)
+
+    def _release_heading(self, var: float | None) -> None:
+        if var is not None:
+            self._filter.P[S.DTZ, S.DTZ] = var
 
     def _measure(self, t: float, fixes, vms) -> np.ndarray | None:
         """Build, gate and apply the blocks the current mode observes; returns dx or None."""

@@ -306,9 +306,14 @@ class Daemon:
     # -- solutions and status ------------------------------------------------------------------
     def _current_mode(self) -> NavMode:
         now = time.monotonic()
-        imu_silent = self.pipeline.health["imu"].silent(now, self.settings.daemon.sensor_timeout_s)
+        timeout = self.settings.daemon.sensor_timeout_s
+        imu_silent = self.pipeline.health["imu"].silent(now, timeout)
+        last = self.pipeline.last_solution_ns
+        # (ALIGNING after a restart of the engine is a mode of its own, not a failure)
+        stalled = (last is not None and self.pipeline.engine.mode is not NavMode.ALIGNING
+                   and time.monotonic_ns() - last > timeout * 1e9)
         return daemon_mode(self.pipeline.engine_mode, imu_silent, self.timekeeper.state,
-                           self.pipeline.ever_synced)
+                           self.pipeline.ever_synced, stalled)
 
     def _check_mode(self) -> NavMode:
         mode = self._current_mode()

@@ -57,11 +57,13 @@ class SensorHealth:
 
 
 def daemon_mode(engine_mode: NavMode | None, imu_silent: bool, sync: SyncState,
-                ever_synced: bool) -> NavMode:
-    """The mode to publish, given the engine's and what the daemon sees of its inputs."""
+                ever_synced: bool, no_solutions: bool = False) -> NavMode:
+    """The mode to publish, given the engine's and what the daemon sees of its inputs.
+    ``no_solutions``: the engine navigated, the IMU still delivers, but no solution has come
+    for the sensor timeout (the engine fails on every sample)."""
     if engine_mode is None:
         return NavMode.DEGRADED if ever_synced and imu_silent else NavMode.ALIGNING
-    if imu_silent:
+    if imu_silent or no_solutions:
         return NavMode.DEGRADED
     if ever_synced and sync is SyncState.UNLOCKED:
         return NavMode.DEGRADED

@@ -66,6 +66,7 @@ class Pipeline:
         self.health = {n: SensorHealth(n, rates.get(n, 0.0)) for n in channels}
         self.latency = LatencyWindow()  # read -> solution published, per IMU sample
         self.last_fix: GnssFix | None = None
+        self.last_solution_ns: int | None = None  # host monotonic ns of the newest solution
         self.last_solution: Solution | None = None
         self.fed = 0
         self.engine_errors = 0
@@ -156,7 +157,9 @@ class Pipeline:
         if sol is not None:
             self.last_solution = sol
             self.on_solution(sol)
-            self.latency.add(time.monotonic_ns() - read_ns)
+            now_ns = time.monotonic_ns()
+            self.latency.add(now_ns - read_ns)
+            self.last_solution_ns = now_ns
         return True
 
     def _initialize(self, t: float) -> None:
