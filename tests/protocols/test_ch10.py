@@ -71,6 +71,22 @@ def test_udp_datagrams_and_loss():
     assert p.stats.bad_frames == 1
 
 
+def test_a_datagram_never_leaves_half_a_packet_for_the_next():
+    """Full-packet datagrams: a header claiming more bytes than the datagram holds (here 512
+    KiB, checksum right, no body; also a packet cut short) is one bad frame, and the very next
+    datagram decodes, instead of being swallowed into the claimed packet."""
+    import struct
+
+    p = c10.Ch10UdpParser(MAP)
+    header = bytearray(PACKETS[0][:24])
+    struct.pack_into("<I", header, 4, 524288)  # packet length
+    header[22:24] = struct.pack("<H", sum(struct.unpack("<11H", header[:22])) & 0xFFFF)
+    assert list(p.feed(imu_encode.encode_udp(bytes(header), 0))) == []
+    assert list(p.feed(imu_encode.encode_udp(PACKETS[1][:40], 1))) == []  # cut short
+    got = list(p.feed(imu_encode.encode_udp(PACKETS[2], 2)))
+    assert [r.counter for _, r in got] == [2] and p.stats.bad_frames == 2
+
+
 def test_other_channels_and_bus_errors_are_counted():
     p = c10.Ch10Parser(MAP)
     msgs = imu_encode.ch10_messages(SAMPLES[1], 1, MAP, 10, spacing_ticks=1)

@@ -252,6 +252,15 @@ class Ch10Parser(StreamParser):
         """Whether bytes of an incomplete packet (or a possible sync byte) wait for the next feed."""
         return bool(self._buf)
 
+    def discard_partial(self) -> None:
+        """Drop an incomplete packet waiting for more bytes (counted as a bad frame; a lone
+        possible sync byte as skipped): where the transport delivers whole packets only."""
+        if self._buf:
+            if len(self._buf) > 1:
+                self.stats.bad_frames += 1
+            self.stats.skipped_bytes += len(self._buf)
+            self._buf = bytearray()
+
     def _frame_at(self, data: bytes, pos: int, end: int):
         """The packet starting (with its sync word) at ``data[pos]``: ``(raw, header fields as
         _HEADER unpacks them, offset of the body in raw)``; ``_BAD`` if no valid packet starts
@@ -390,13 +399,19 @@ class Ch10UdpParser:
         self._last: int | None = None
 
     def feed(self, datagram: bytes) -> Iterator[tuple[bytes, ImuRecord | Ch10Time]]:
-        payload = self._payload(datagram)
-        return iter(()) if payload is None else self.packets.feed(payload)
+        return iter(self.feed_all(datagram))
 
     def feed_all(self, datagram: bytes) -> list[tuple[bytes, ImuRecord | Ch10Time]]:
-        """:meth:`feed` as a list."""
+        """The records of one datagram's packets. A full-packets datagram (transfer type 0)
+        holds whole packets only: a packet it leaves incomplete is bad (counted) and dropped,
+        never completed from the next datagram (a header claiming 512 KiB would otherwise
+        swallow every datagram until that much had come)."""
         payload = self._payload(datagram)
-        return [] if payload is None else self.packets.feed_all(payload)
+        if payload is None:
+            return []
+        out = self.packets.feed_all(payload)
+        self.packets.discard_partial()
+        return out
 
     def _payload(self, datagram: bytes) -> bytes | None:
         """The packets of a datagram after its transfer header; None (counted) if there are none."""
