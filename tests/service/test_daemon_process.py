@@ -114,3 +114,20 @@ def test_signal_finishes_the_log_and_exits_0(tmp_path, sig):
     assert pings >= 1.5 * info["channels"]["status"]["messages"] - 2
     # (a UDP port silent for 2 s is rebound, as a vanished bridge would be: a few may be lost)
     assert info["channels"]["imu"]["messages"] >= 50
+
+
+@pytest.mark.parametrize("delay_s", [0.25, 0.6])
+def test_a_signal_during_start_up_exits_0(tmp_path, delay_s):
+    """SIGTERM while the interpreter loads the libraries or the daemon is being built: exit 0,
+    not death by the signal (-15)."""
+    config, _udp, _endpoint = _config(tmp_path)
+    proc = subprocess.Popen([sys.executable, "-m", "surveynav.cli", "run", "--config", str(config)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        rc = proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rc == 0, (rc, proc.stderr.read().decode()[-500:])

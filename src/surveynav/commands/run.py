@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 
 HELP = "run the navigation daemon from a config file"
 
@@ -36,10 +37,18 @@ def pps_source_for(settings):
 
 
 def run(args: argparse.Namespace) -> int:
+    # SIGTERM/SIGINT while the libraries load (a few hundred ms) would kill the process with the
+    # signal (exit -15) or a KeyboardInterrupt: note them instead, and stop cleanly with 0.
+    early: list[int] = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, _frame: early.append(signum))
     from ..service.daemon import Daemon, run_daemon
     from ..settings import load_settings
 
     logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
     settings = load_settings(args.config)  # ConfigError -> cli prints it and exits 2
+    if early:
+        logging.getLogger("surveynav").info("stopped during start-up (signal %d)", early[0])
+        return 0
     daemon = Daemon(settings, pps_source=pps_source_for(settings))
-    return run_daemon(daemon, args.duration)
+    return run_daemon(daemon, args.duration, stop_requested=lambda: bool(early))

@@ -112,6 +112,8 @@ class Daemon:
         self.ntrip = None
         self._stop: asyncio.Event | None = None
         self.shutdown_s: float | None = None  # s, how long the last stop took
+        # () -> True if SIGTERM/SIGINT came before the loop's own handlers were in place
+        self.stop_requested: Callable[[], bool] | None = None
         self.pps_error: str | None = None  # the PPS source's last failure
         self.pps_restarts = 0  # PPS threads that died at run time and were started again
         self._pps_retry: asyncio.TimerHandle | None = None
@@ -143,6 +145,8 @@ class Daemon:
                 self._loop.add_signal_handler(sig, self.stop)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not the main thread (tests run the daemon in a thread)
+        if self.stop_requested is not None and self.stop_requested():
+            self.stop()  # a signal came while the daemon was being built: start and stop at once
         if self.rawlog is not None:
             self.rawlog.start()
         await self._start_outputs()
@@ -424,7 +428,8 @@ class Daemon:
             await out.start()
 
 
-def run_daemon(daemon: Daemon, duration_s: float | None = None) -> int:
+def run_daemon(daemon: Daemon, duration_s: float | None = None,
+               stop_requested: Callable[[], bool] | None = None) -> int:
     """Run ``daemon`` on a fresh event loop until it stops; returns its exit status.
 
     The process is tuned for latency first (this is the daemon's own process, unlike the tests,
@@ -437,6 +442,7 @@ def run_daemon(daemon: Daemon, duration_s: float | None = None) -> int:
     gc.collect()
     gc.freeze()
     sys.setswitchinterval(GIL_SWITCH_S)
+    daemon.stop_requested = stop_requested
     return asyncio.run(daemon.run(duration_s))
 
 
