@@ -123,6 +123,43 @@ def test_disk_full_stops_logging_cleanly(tmp_path):
     log.close()
 
 
+def test_a_stopped_log_starts_again_in_a_new_part_once_it_can(tmp_path):
+    """Disk full, then space again: retry() records into the next part of the same run, and
+    both parts read back."""
+    full = [True]
+
+    def opener(path):
+        return _FullDisk(4000) if full[0] else open(path, "wb")
+
+    log = RawLog(LogSettings(tmp_path, flush_s=0.05, chunk_bytes=512), opener=opener)
+    log.start()
+    for i in range(2000):
+        log.write_raw("imu", i, [(float(i), RawFlag.NONE)], b"y" * 50)
+        if i % 100 == 0:
+            time.sleep(0.01)
+    deadline = time.monotonic() + 2
+    while log.state is LogState.RECORDING and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert log.state is LogState.DISK_FULL
+    log.retry()  # still full: the new part fails as soon as it writes
+    for i in range(200):
+        log.write_raw("imu", 3000 + i, [(3000.0 + i, RawFlag.NONE)], b"y" * 50)
+    deadline = time.monotonic() + 2
+    while log.state is LogState.RECORDING and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert log.state is LogState.DISK_FULL
+    full[0] = False
+    assert log.retry() and log.state is LogState.RECORDING
+    for i in range(50):
+        log.write_raw("imu", 5000 + i, [(5000.0 + i, RawFlag.NONE)], b"w")
+    log.close()
+    last = log.files[-1]
+    assert sum(1 for _ in read_messages(last)) == 50
+    # (the full parts were written to memory by the test's opener: only the last is on disk)
+    assert read_metadata(last)[PART_KEY] == {"run_id": log.run_id, "part": str(len(log.files) - 1)}
+    assert len(log.files) == 3
+
+
 def test_rotation_by_size(tmp_path):
     log = RawLog(LogSettings(tmp_path, rotate_bytes=2000, flush_s=0.05, chunk_bytes=500))
     log.start()

@@ -43,6 +43,7 @@ _SHUTDOWN_S = 1.7  # s, the whole stop after SIGTERM (the issue allows 2 s)
 _THREAD_STOP_S = 0.5  # s, for the PPS and NTRIP threads, joined side by side
 _OUTPUT_CLOSE_S = 0.3  # s, for the gpsd and NMEA servers, closed together
 _LOG_CLOSE_MIN_S = 0.5  # s, the least the log gets to write its summary and index
+LOG_RETRY_S = 30.0  # s between attempts to start a stopped raw log again (disk freed, remounted)
 #: s; the interpreter's default of 5 ms would be the latency a solution can wait behind the log
 #: writer thread; shorter costs more switches between the two (measured: no CPU change at 200 Hz)
 GIL_SWITCH_S = 0.0005
@@ -119,6 +120,8 @@ class Daemon:
         self._pps_retry: asyncio.TimerHandle | None = None
         self._pps_backoff: Backoff | None = None
         self._pps_started = 0.0  # monotonic s of the last successful PPS start
+        self._log_failed = False  # the raw log is in ERROR or DISK_FULL (journal told)
+        self._log_retry_at = 0.0  # monotonic s of the next attempt to start it again
         self._loop: asyncio.AbstractEventLoop | None = None
         self._idle: dict[str, asyncio.TimerHandle] = {}
         self.last_status: dict | None = None
@@ -260,6 +263,24 @@ class Daemon:
         log.warning("PPS: %s; restarting in %.1f s", error, delay)
         self._pps_retry = self._loop.call_later(delay, self._start_pps, backoff)
 
+    def _supervise_log(self) -> None:
+        """From the status loop: say in the journal when the raw log stops (the status topic
+        already does), and try a new part every LOG_RETRY_S until it records again."""
+        log_ = self.rawlog
+        if log_ is None:
+            return
+        failed = log_.state in (LogState.ERROR, LogState.DISK_FULL)
+        if failed and not self._log_failed:
+            log.error("raw log stopped (%s: %s); navigation goes on, retrying every %.0f s",
+                      log_.state.value, log_.error, LOG_RETRY_S)
+            self._log_retry_at = time.monotonic() + LOG_RETRY_S
+        elif not failed and self._log_failed:
+            log.warning("raw log recording again in %s", log_.path)
+        self._log_failed = failed
+        if failed and time.monotonic() >= self._log_retry_at:
+            self._log_retry_at = time.monotonic() + LOG_RETRY_S
+            log_.retry()
+
     def _backoff(self) -> Backoff:
         d = self.settings.daemon
         return Backoff(initial=d.reopen_min_s, maximum=d.reopen_max_s)
@@ -385,6 +406,7 @@ class Daemon:
             next_status = max(next_status + period, now)
             self.timekeeper.advance(time.monotonic_ns())
             self._supervise_pps()
+            self._supervise_log()
             self._check_startup()
             self._check_mode()
             self._publish_status()

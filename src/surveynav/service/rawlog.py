@@ -149,6 +149,20 @@ class RawLog:
         self._thread = threading.Thread(target=self._run, name="surveynav-rawlog", daemon=True)
         self._thread.start()
 
+    def retry(self) -> bool:
+        """After the log stopped (ERROR or DISK_FULL: the directory unwritable, the disk full),
+        start again in a new part of the same run; True if it records again. What came in
+        meanwhile is lost (counted in ``dropped`` no more: it was never queued)."""
+        if self.state not in (LogState.ERROR, LogState.DISK_FULL):
+            return False
+        if self._thread is not None and self._thread.is_alive():
+            return False
+        self._thread = None
+        self._items.clear()
+        self.error = ""
+        self.start()
+        return self.state is LogState.RECORDING
+
     def _put(self, item: tuple) -> None:
         if self.state is not LogState.RECORDING:
             return

@@ -1,5 +1,6 @@
-"""A PPS source whose thread dies while running (the device unplugged: EIO) is started again
-with backoff from the daemon's status loop, and the status topic says so."""
+"""The daemon's status loop looks after what fails at run time: a PPS source whose thread dies
+(the device unplugged: EIO) is started again with backoff, a raw log that stopped (disk full,
+directory unwritable) is told to the journal and retried; the status topic says so."""
 
 import asyncio
 
@@ -66,4 +67,30 @@ def test_message_late_s_reaches_the_pps_labeler(tmp_path):
     try:
         assert daemon.timekeeper.labeler.config.message_late_ns == 500_000_000
     finally:
+        daemon.publisher.close()
+
+
+def test_a_stopped_raw_log_is_told_to_the_journal_and_retried(tmp_path, caplog, monkeypatch):
+    """The status topic shows the log's state; the journal gets one ERROR line when it stops,
+    a retry comes every LOG_RETRY_S, and a WARNING when it records again."""
+    import logging
+
+    import surveynav.service.daemon as daemon_mod
+    from surveynav.service.rawlog import LogSettings, LogState, RawLog
+
+    daemon = Daemon(_settings(tmp_path, 18), engine=FakeEngine())
+    try:
+        daemon.rawlog = RawLog(LogSettings(tmp_path / "logs"))
+        daemon.rawlog.state, daemon.rawlog.error = LogState.DISK_FULL, "No space left on device"
+        monkeypatch.setattr(daemon_mod, "LOG_RETRY_S", 0.0)
+        with caplog.at_level(logging.INFO, logger="surveynav.service.daemon"):
+            daemon._supervise_log()  # told, and (retry interval 0) started again
+            daemon._supervise_log()
+        assert daemon.rawlog.state is LogState.RECORDING
+        said = [r for r in caplog.records if "raw log" in r.getMessage()]
+        assert [r.levelname for r in said] == ["ERROR", "WARNING"], [r.getMessage() for r in said]
+        assert "No space" in said[0].getMessage()
+    finally:
+        if daemon.rawlog is not None:
+            daemon.rawlog.close()
         daemon.publisher.close()
