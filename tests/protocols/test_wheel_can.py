@@ -99,6 +99,22 @@ def test_byte_stream_of_can_frames():
     assert out[-1].count == COUNTS[-1]
 
 
+def test_an_extended_id_or_an_fd_frame_on_the_encoders_id_is_not_the_encoder():
+    """0x621 as a 29-bit id is another message than the DBC's 11-bit 0x621, and a frame longer
+    than 8 bytes (CAN FD) is not a classic encoder frame: neither is read as pulses."""
+    import struct
+
+    frames = encoder_frames(ticks(COUNTS), ENC_DB)
+    good = b"".join(wc.pack_can_frame(f.arbitration_id, f.data) for f in frames)
+    ext = wc.pack_can_frame(frames[3].arbitration_id, bytes(8), extended=True)
+    fd = struct.pack("<IB3x8s", frames[3].arbitration_id, 64, bytes(8))  # dlc 64
+    p = wc.WheelCanParser(ENC_DB, wc.ENCODER_CONFIG)
+    k = 16 * 5
+    out = [r for _, r in p.feed(good[:k] + ext + fd + good[k:], t=1.0)]
+    assert [r.count for r in out] == [c - COUNTS[0] for c in COUNTS[1:]]
+    assert p.counters.other_frames == 1 and p.stats.bad_frames == 1
+
+
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match="Pulses_XX"):
         wc.WheelCanParser(VW_DB, wc.WheelCanConfig("WheelPulses", ("Pulses_XX",)))

@@ -124,27 +124,31 @@ class WheelCanParser:
 
     def feed(self, data: bytes, t: float = 0.0) -> Iterator[tuple[bytes, object]]:
         """A byte stream of 16-byte ``struct can_frame``; every frame is stamped ``t``."""
-        for can_id, payload in self._frames(data):
-            record = self._record(can_id, payload, t)
+        for can_id, extended, payload in self._frames(data):
+            record = self._record(can_id, payload, t, extended)
             if record is not None:
-                yield pack_can_frame(can_id, payload, can_id > 0x7FF), record
+                yield pack_can_frame(can_id, payload, extended), record
 
     def records(self, data: bytes, t: float = 0.0) -> list[WheelTicks | OdometerSpeed]:
         """:meth:`feed`'s records without their frames re-packed (a log replay has the bytes)."""
         out = []
-        for can_id, payload in self._frames(data):
-            record = self._record(can_id, payload, t)
+        for can_id, extended, payload in self._frames(data):
+            record = self._record(can_id, payload, t, extended)
             if record is not None:
                 out.append(record)
         return out
 
-    def feed_frame(self, can_id: int, data: bytes, t: float) -> Iterator[tuple[bytes, object]]:
-        record = self._record(can_id, data, t)
+    def feed_frame(self, can_id: int, data: bytes, t: float,
+                   extended: bool | None = None) -> Iterator[tuple[bytes, object]]:
+        """One frame (``extended``: a 29-bit id; None: taken from the id's size)."""
+        extended = can_id > 0x7FF if extended is None else extended
+        record = self._record(can_id, data, t, extended)
         if record is not None:
-            yield pack_can_frame(can_id, data, can_id > 0x7FF), record
+            yield pack_can_frame(can_id, data, extended), record
 
-    def _frames(self, data: bytes) -> list[tuple[int, bytes]]:
-        """``(arbitration id, payload)`` of the complete frames buffered with ``data``."""
+    def _frames(self, data: bytes) -> list[tuple[int, bool, bytes]]:
+        """``(arbitration id, extended, payload)`` of the complete frames buffered with ``data``;
+        a length over 8 (CAN FD, or garbage) leaves the payload 9 bytes long, to be refused."""
         buf = self._buf
         buf += data
         end = len(buf) - len(buf) % CAN_FRAME.size
@@ -152,13 +156,20 @@ class WheelCanParser:
             return []
         frames = CAN_FRAME.iter_unpack(bytes(buf[:end]))
         del buf[:end]
-        return [(can_id & CAN_EFF_MASK, payload[:min(dlc, 8)]) for can_id, dlc, payload in frames]
+        return [(can_id & CAN_EFF_MASK, bool(can_id & CAN_EFF_FLAG),
+                 payload[:dlc] if dlc <= 8 else payload + b"\0") for can_id, dlc, payload in frames]
 
-    def _record(self, can_id: int, data: bytes, t: float) -> WheelTicks | OdometerSpeed | None:
-        """One frame's record, or None (another id, a bad frame, a baseline, a fault)."""
+    def _record(self, can_id: int, data: bytes, t: float,
+                extended: bool = False) -> WheelTicks | OdometerSpeed | None:
+        """One frame's record, or None (another id or id format, a bad frame, a baseline, a
+        fault). A classic frame carries at most 8 bytes: a longer one (CAN FD on the same id)
+        is a bad frame, not the encoder's message."""
         self.stats.bytes += len(data)
-        if can_id != self.message.frame_id:
+        if can_id != self.message.frame_id or extended != bool(self.message.is_extended_frame):
             self.counters.other_frames += 1
+            return None
+        if len(data) > 8:
+            self.stats.bad_frames += 1
             return None
         try:
             # decode_simple: what decode() calls for a message that is not a container
