@@ -212,3 +212,28 @@ def test_long_runs_of_dollars_and_unterminated_lines_are_bounded() -> None:
     out = list(parser.feed(b"$" * 20_000 + b"$GPGGA," + b"9" * 5000 + GOOD_EPOCH))
     assert sum(isinstance(r, NmeaSentence) for _, r in out) == GOOD_COUNT
     assert len(parser._buf) < 200 and parser.stats.bad_frames >= 20_000
+
+
+@pytest.mark.parametrize("field, value", [
+    (4, "99900.0000000"),  # longitude 999 deg
+    (9, "1e300"),  # altitude
+    (9, "nan"),
+    (9, "-9e99"),
+])
+def test_an_impossible_position_is_a_bad_frame_not_a_fix(field, value) -> None:
+    """Checksummed, well-formed and impossible (a broken receiver): no fix comes of the epoch
+    (a longitude past 180 deg, a height of 1e300 m or NaN), and it is counted."""
+    def gga(hhmmss: str, **change) -> bytes:
+        fields = (f"GNGGA,{hhmmss},3540.0000000,N,13945.0000000,E,2,14,0.8,12.500,M,36.700,M,"
+                  "3.5,0042").split(",")
+        for k, v in change.items():
+            fields[int(k[1:])] = v
+        return s(",".join(fields))
+
+    bad = s("GNRMC,101500.20,A,3540.0000000,N,13945.0000000,E,1.944,90.0,111226,,,D") + gga(
+        "101500.20", **{f"f{field}": value})
+    parser = NmeaParser()
+    fixes = fixes_of(parser, epoch("101459.20") + bad + epoch("101501.20"))
+    assert len(fixes) == 2 and all(abs(f.h - 49.2) < 1e-6 for f in fixes)
+    if value in ("1e300", "-9e99"):  # (pynmeagps already drops a "nan" altitude field)
+        assert parser.stats.bad_frames == 1

@@ -103,6 +103,11 @@ def _timeless_key(s: NmeaSentence) -> tuple[str, str]:
     return s.msg_id, ""
 
 
+# m, the ellipsoidal heights a land vehicle's fix can have (Dead Sea shore to high passes, with
+# margin); beyond them (1e300, NaN from a broken receiver) the epoch is a bad frame, not a fix
+_H_MIN_M, _H_MAX_M = -1000.0, 20000.0
+
+
 def _latlon(raw: bytes) -> tuple[float, float] | None:
     """(lat, lon) in degrees from a GGA's own ddmm.mmmmmmm fields.
 
@@ -116,7 +121,8 @@ def _latlon(raw: bytes) -> tuple[float, float] | None:
         lon = _dmm(fields[4], 3) * (-1.0 if fields[5] == b"W" else 1.0)
     except ValueError:
         return None
-    if fields[3] not in (b"N", b"S") or fields[5] not in (b"E", b"W") or abs(lat) > 90.0:
+    if (fields[3] not in (b"N", b"S") or fields[5] not in (b"E", b"W") or abs(lat) > 90.0
+            or abs(lon) > 180.0):
         return None
     return lat, lon
 
@@ -349,6 +355,9 @@ class NmeaParser(StreamParser):
         lat, lon = ep.gga_latlon
         utc = _dt.datetime.combine(date, ep.time).replace(tzinfo=_dt.timezone.utc)
         sep = _num(gga, "sep") or 0.0
+        if not _H_MIN_M < alt + sep < _H_MAX_M:  # NaN fails too
+            self.stats.bad_frames += 1  # a checksummed but impossible height: not a fix
+            return None
         station = _num(gga, "diffStation")
         vel, sigma_vel = self._velocity(ep)
         pdop, hdop, vdop = self._dops(ep)
