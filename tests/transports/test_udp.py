@@ -107,3 +107,25 @@ def test_silent_bridge_is_reported_and_reopened_with_backoff():
     link.close()
     assert len(first) >= 20 and len(again) >= 20
     assert link.reopens >= 1 and link.state is LinkState.CLOSED
+
+
+def test_a_bridge_not_started_yet_is_not_an_outage():
+    """Silence counts only once the socket has had a datagram: before the bridge starts (or
+    after a rebind, until it speaks again) reads are empty, with no error and no rebind."""
+    now = [0.0]
+    t = UdpTransport("udp://127.0.0.1:0?silence=0.5", clock=lambda: now[0])
+    t.open()
+    try:
+        now[0] = 10.0
+        assert t.read() == b""  # 10 s of nothing, never heard: no DriverError
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            tx.sendto(b"x", ("127.0.0.1", t.bound_port))
+            for _ in range(100):
+                if t.read():
+                    break
+                time.sleep(0.01)
+        now[0] = 11.0
+        with pytest.raises(DriverError, match="no datagram"):
+            t.read()
+    finally:
+        t.close()

@@ -6,7 +6,9 @@ multicast group as HOST (224.0.0.0/4) is joined on the interface ``?iface=ADDR``
 needs datagram boundaries (:class:`~surveynav.protocols.ch10_1553.Ch10UdpParser`) gets them.
 
 UDP has no connection to lose: a bridge that stops sending is only noticed by its silence. After
-``?silence=S`` seconds (default 2) without a datagram, ``read()`` raises
+``?silence=S`` seconds (default 2) without a datagram, once this socket has had one (a bridge
+not started yet is not an outage, and a socket rebound after one waits for the bridge quietly),
+``read()`` raises
 :class:`~surveynav.errors.DriverError`; wrapped in
 :class:`~surveynav.transports.backoff.Reopening`, that reports the outage and rebinds the socket
 with backoff, which also recovers from an interface that went down and came back.
@@ -49,6 +51,7 @@ class UdpTransport:
         self.last_peer: tuple[str, int] | None = None
         self._sock: socket.socket | None = None
         self._last_rx = 0.0
+        self._heard = False  # a datagram came since the last open
 
     @property
     def bound_port(self) -> int:
@@ -75,6 +78,7 @@ class UdpTransport:
         sock.setblocking(False)
         self._sock = sock
         self._last_rx = self.clock()
+        self._heard = False
 
     def read(self, max_bytes: int = MAX_DATAGRAM) -> bytes:
         if self._sock is None:
@@ -82,12 +86,13 @@ class UdpTransport:
         try:
             data, peer = self._sock.recvfrom(max(max_bytes, MAX_DATAGRAM))
         except (BlockingIOError, InterruptedError):
-            if self.clock() - self._last_rx > self.silence:
+            if self._heard and self.clock() - self._last_rx > self.silence:
                 raise DriverError(f"{self.url}: no datagram for {self.silence:g} s") from None
             return b""
         except OSError as exc:
             raise DriverError(f"{self.url}: {exc}") from None
         self._last_rx = self.clock()
+        self._heard = True
         self.datagrams += 1
         self.last_peer = peer
         return data
