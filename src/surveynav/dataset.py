@@ -227,11 +227,15 @@ def read_table(path: Path, columns: tuple[int, ...], dtype=float) -> np.ndarray:
 HALF_WEEK_S = SECONDS_PER_WEEK / 2
 
 
-def unwrap_week(t: float, t_ref: float) -> float:
-    """A seconds-of-week time stamp made continuous with ``t_ref`` (the data set's first IMU
-    sample): a set recorded over the end of a GPS week restarts at 0 after 604799.9, and those
-    times get a week added (more than half a week before the reference means after the wrap)."""
-    return t + SECONDS_PER_WEEK if 0.0 <= t < SECONDS_PER_WEEK and t < t_ref - HALF_WEEK_S else t
+def unwrap_week(t, t_ref: float):
+    """Seconds-of-week time stamps (a float or an array) made continuous with ``t_ref`` (the data
+    set's first IMU sample): a set recorded over the end of a GPS week restarts at 0 after
+    604799.9, and those times get a week added (more than half a week before the reference means
+    after the wrap). Times since 1980, and a reference that is one, are left as they are."""
+    if not t_ref < SECONDS_PER_WEEK:  # (also a NaN or infinite reference)
+        return t
+    return np.where((t >= 0.0) & (t < SECONDS_PER_WEEK) & (t < t_ref - HALF_WEEK_S),
+                    t + SECONDS_PER_WEEK, t)
 
 
 def _clean(path: Path, data: np.ndarray, tcol: int = 0, t_ref: float | None = None) -> np.ndarray:
@@ -245,13 +249,10 @@ def _clean(path: Path, data: np.ndarray, tcol: int = 0, t_ref: float | None = No
     if data.shape[0] == 0:
         return data
     col = data[:, tcol]
-    if t_ref is None:
-        t_ref = float(col[0]) if np.isfinite(col[0]) else math.inf
-    if math.isfinite(t_ref) and t_ref < SECONDS_PER_WEEK:
-        wrapped = (col >= 0.0) & (col < SECONDS_PER_WEEK) & (col < t_ref - HALF_WEEK_S)
-        if wrapped.any():
-            data = data.copy()
-            data[wrapped, tcol] += SECONDS_PER_WEEK
+    unwrapped = unwrap_week(col, float(col[0]) if t_ref is None else t_ref)
+    if unwrapped is not col and (unwrapped != col).any():
+        data = data.copy()
+        data[:, tcol] = unwrapped
     finite = np.isfinite(data).all(axis=1)
     t = np.where(finite, data[:, tcol], -np.inf)
     prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], t[:-1]]))
@@ -280,7 +281,7 @@ def read_gnss(path: Path, status_path: Path, t_ref: float | None = None) -> list
     if status_path.exists():
         st = read_table(status_path, (5,))
         ref = t_ref if t_ref is not None else (float(data[0, 0]) if len(data) else math.inf)
-        status = {unwrap_week(row[0], ref): row for row in st.tolist()}
+        status = {float(unwrap_week(row[0], ref)): row for row in st.tolist()}
     fixes = []
     for r in data.tolist():
         sig = (r[4], r[5], r[6]) if min(r[4:7]) > 0.0 else None
@@ -327,10 +328,10 @@ def load_dataset(folder, truth_file=None) -> Dataset:
     elif cfg.odometer is OdometerFile.SPEED:
         d = _clean(folder / ODO_FILE, read_table(folder / ODO_FILE, (2,)), t_ref=t_ref)
         odometer = [OdometerSpeed(t, v) for t, v in d.tolist()]
-    if cfg.initial is not None and unwrap_week(cfg.initial.t, t_ref) != cfg.initial.t:
-        cfg = replace(cfg, initial=replace(cfg.initial, t=unwrap_week(cfg.initial.t, t_ref)))
+    if cfg.initial is not None:
+        cfg = replace(cfg, initial=replace(cfg.initial, t=float(unwrap_week(cfg.initial.t, t_ref))))
     if cfg.motion_start_t is not None:
-        cfg = replace(cfg, motion_start_t=unwrap_week(cfg.motion_start_t, t_ref))
+        cfg = replace(cfg, motion_start_t=float(unwrap_week(cfg.motion_start_t, t_ref)))
     truth_path = Path(truth_file) if truth_file else folder / TRUTH_FILE
     if truth_file and not truth_path.exists():
         raise DatasetError(f"{truth_path}: file not found")

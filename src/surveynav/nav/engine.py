@@ -96,9 +96,9 @@ class Engine(EngineUpdates):
         self._align_sum = [0.0] * 6
         self._align_t0: float | None = None
         self._t = None
-        # Nominal IMU interval (s): the smallest interval of the previous block of IMU_DT_BLOCK
-        # samples (of this block until one is complete); see add_imu on lost samples.
-        self._imu_dt = math.inf
+        # Nominal IMU interval (s): the smallest of the previous block of IMU_DT_BLOCK samples
+        # and of this block so far (see add_imu on lost samples).
+        self._dt_nominal = math.inf
         self._dt_block_min = math.inf
         self._dt_block_n = 0
         self.imu_gaps = 0  # IMU intervals longer than IMU_GAP_FACTOR nominal: samples were lost
@@ -213,15 +213,17 @@ class Engine(EngineUpdates):
         th, dv = s.dtheta, s.dvel
         if dt < self._dt_block_min:
             self._dt_block_min = dt
+            if dt < self._dt_nominal:
+                self._dt_nominal = dt
         self._dt_block_n += 1
         if self._dt_block_n >= IMU_DT_BLOCK:
-            self._imu_dt, self._dt_block_min, self._dt_block_n = self._dt_block_min, math.inf, 0
-        if dt > IMU_GAP_FACTOR * min(self._imu_dt, self._dt_block_min):
+            self._dt_nominal, self._dt_block_min, self._dt_block_n = self._dt_block_min, math.inf, 0
+        if dt > IMU_GAP_FACTOR * self._dt_nominal:
             # Samples were lost: this one's increments cover only its own nominal interval, not
             # the gap before it (integrated as they are, gravity would act over dt against one
             # interval's specific force: g * dt_nominal of false velocity per lost sample).
             # The rate and specific force are taken as constant over the gap.
-            k = dt / min(self._imu_dt, self._dt_block_min)
+            k = dt / self._dt_nominal
             th = (th[0] * k, th[1] * k, th[2] * k)
             dv = (dv[0] * k, dv[1] * k, dv[2] * k)
             self.imu_gaps += 1
@@ -273,7 +275,7 @@ class Engine(EngineUpdates):
         self.nav = nav_state_from_geodetic(t, lat, lon, h, vel, roll, pitch, heading)
         self._start(t, p0)
         self._moved = speed > 0.5
-        self._imu_dt, self._dt_block_min, self._dt_block_n = math.inf, math.inf, 0
+        self._dt_nominal, self._dt_block_min, self._dt_block_n = math.inf, math.inf, 0
         return None
 
     def _set_next_due(self) -> None:

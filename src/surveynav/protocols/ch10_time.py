@@ -75,9 +75,8 @@ def parse_time_body(body: bytes, rtc_ns: int, year: int | None = None,
         day, tday, hday = _bcd(w[2], 4, 4, 2)
         doy = day + 10 * tday + 100 * hday
         if year is None:
-            dates = [_dt.date(y, 1, 1) + _dt.timedelta(days=doy - 1)
-                     for y in (near.year - 1, near.year, near.year + 1)]
-            dates = [d for d, y in zip(dates, (near.year - 1, near.year, near.year + 1)) if d.year == y]
+            dates = [d for y in (near.year - 1, near.year, near.year + 1)
+                     if (d := _dt.date(y, 1, 1) + _dt.timedelta(days=doy - 1)).year == y]
             if not dates:
                 raise ValueError("day of year past the end of the year")
             date = min(dates, key=lambda d: abs((d - near).days))

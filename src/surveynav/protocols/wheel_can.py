@@ -148,7 +148,7 @@ class WheelCanParser:
 
     def _frames(self, data: bytes) -> list[tuple[int, bool, bytes]]:
         """``(arbitration id, extended, payload)`` of the complete frames buffered with ``data``;
-        a length over 8 (CAN FD, or garbage) leaves the payload 9 bytes long, to be refused."""
+        a length over 8 (CAN FD on a classic id, or garbage) is a bad frame."""
         buf = self._buf
         buf += data
         end = len(buf) - len(buf) % CAN_FRAME.size
@@ -156,8 +156,14 @@ class WheelCanParser:
             return []
         frames = CAN_FRAME.iter_unpack(bytes(buf[:end]))
         del buf[:end]
-        return [(can_id & CAN_EFF_MASK, bool(can_id & CAN_EFF_FLAG),
-                 payload[:dlc] if dlc <= 8 else payload + b"\0") for can_id, dlc, payload in frames]
+        out = []
+        for can_id, dlc, payload in frames:
+            if dlc > 8:
+                self.stats.bytes += len(payload)
+                self.stats.bad_frames += 1
+                continue
+            out.append((can_id & CAN_EFF_MASK, bool(can_id & CAN_EFF_FLAG), payload[:dlc]))
+        return out
 
     def _record(self, can_id: int, data: bytes, t: float,
                 extended: bool = False) -> WheelTicks | OdometerSpeed | None:
