@@ -95,6 +95,9 @@ def test_process_given_initial_state(dataset, tmp_path):
     report = json.loads(js.read_text())
     first = read_solutions_csv(given / "solution_proposed.csv")[0]
     assert first.t == pytest.approx(tr.t[i] + 0.01, abs=1e-6)
+    # the span processed, from t (the real-time factor is taken over it)
+    last_imu = load_dataset(given).imu[-1].t
+    assert report["duration_s"] == pytest.approx(last_imu - tr.t[i], abs=1e-6)
     assert report["horizontal_rms_m"] < 3.0
     # the fixes before t are not fed (they were, extrapolated over seconds, and mostly rejected)
     inn = report["innovations"]

@@ -93,10 +93,10 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
         overrides["use_vms"] = False
     engine = Engine(dataset.engine_config(**overrides), strategy)
     arrivals = getattr(dataset, "arrivals", None)  # a daemon's log: fed as the daemon fed it
+    t_init = -math.inf
     if arrivals is None:
         start = 0
         init = dataset.config.initial
-        t_init = -math.inf
         if init is not None:
             engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll,
                               init.pitch, init.heading)
@@ -116,7 +116,9 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
         else:
             solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
     return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
-                     duration_s=imu[-1].t - t0, t0=t0, engine_s=time.perf_counter() - began,
+                     # the span processed: from a given initial state's t, if there is one
+                     duration_s=imu[-1].t - max(t0, t_init), t0=t0,
+                     engine_s=time.perf_counter() - began,
                      strategy=strategy, history=engine.history)
 
 
