@@ -83,6 +83,8 @@ class CorrectionSettings:
     enabled: bool
     caster: str  # ntrip://host:port/MOUNTPOINT?version=2&gga_interval=10
     credentials_file: Path | None  # "user:password" on one line; never logged
+    # or a raw RTCM 3 stream: a base radio on a serial port, a TCP server, a capture file
+    source: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,16 +218,25 @@ def _gnss(s: TomlSection) -> GnssSettings:
 def _corrections(s: TomlSection) -> CorrectionSettings:
     enabled = s.bool("enabled", False)
     caster = s.str("caster", "")
+    source = s.str("source", "")
     if enabled:
         from .errors import DriverError
+        from .transports.base import open_transport
         from .transports.ntrip import parse_ntrip_url
 
-        try:  # the client's own parser: what passes here is what the daemon can connect to
-            parse_ntrip_url(caster)
-        except DriverError as exc:
-            raise s.error("caster", caster, str(exc).removeprefix(f"{caster}: ")) from None
+        if caster and source:
+            raise s.error("source", source, "name either caster (NTRIP) or source (a raw RTCM "
+                          "stream: serial://, tcp://, file://), not both")
+        try:  # the clients' own parsers: what passes here is what the daemon can connect to
+            if source:
+                open_transport(source)
+            else:
+                parse_ntrip_url(caster)
+        except (DriverError, ValueError) as exc:
+            key, value = ("source", source) if source else ("caster", caster)
+            raise s.error(key, value, str(exc).removeprefix(f"{value}: ")) from None
     cred = s.str("credentials_file", "")
-    out = CorrectionSettings(enabled, caster, _path(s, cred) if cred else None)
+    out = CorrectionSettings(enabled, caster, _path(s, cred) if cred else None, source)
     if enabled and out.credentials_file is not None and not out.credentials_file.is_file():
         raise s.error("credentials_file", cred, "file not found")
     s.finish()

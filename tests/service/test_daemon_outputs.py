@@ -116,3 +116,67 @@ def test_the_default_leap_seconds_shift_utc_by_one(tmp_path):
     got = _run(tmp_path, leap=18)
     assert _tpv(got["aided"])["time"] == "2024-05-17T16:53:03.000Z"
     assert _nmea(got["aided"], b"ZDA")[1] == "165303.00"
+
+
+def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
+    """[corrections] source = a raw RTCM 3 stream (a base radio's serial port, a TCP server):
+    frames are CRC-checked, forwarded to the receiver's port and counted in status, as from a
+    caster; a corrupted frame is counted, not forwarded."""
+    import os
+    import threading
+    import tty
+
+    from surveynav.sim.standin_caster import sample_corrections
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    frames = sample_corrections()
+    corrupt = bytearray(frames)
+    corrupt[8] ^= 0x40  # inside the first frame's payload: its CRC-24Q fails
+
+    def serve():
+        conn, _ = server.accept()
+        with conn:
+            conn.sendall(b"\x00garbage" + bytes(corrupt[:len(frames) // 2]))
+            for _ in range(15):  # (a false length in the cut frame may hold the first ones)
+                conn.sendall(frames)
+                threading.Event().wait(0.05)
+            threading.Event().wait(1.0)
+
+    threading.Thread(target=serve, daemon=True).start()
+    path = tmp_path / "rtcm.toml"
+    text = _settings(tmp_path, 18).text  # the same sections, with a pty and the stream
+    text = text.replace(f'device = "{tmp_path}/no-such-tty"', f'device = "{os.ttyname(slave)}"')
+    text += f'\n[corrections]\nenabled = true\nsource = "tcp://127.0.0.1:{server.getsockname()[1]}"\n'
+    path.write_text(text)
+    settings = load_settings(path)
+    assert settings.corrections.source.startswith("tcp://")
+
+    async def main():
+        daemon = Daemon(settings, engine=FakeEngine())
+        daemon._loop = asyncio.get_running_loop()
+        daemon._start_sources()
+        await asyncio.sleep(1.0)
+        status = {}
+        daemon.observers = (None, status.update)
+        daemon._publish_status()
+        for src in daemon.sources.values():
+            src.close()
+        daemon.publisher.close()
+        return status
+
+    try:
+        status = asyncio.run(main())
+        os.set_blocking(master, False)
+        got = os.read(master, 1 << 16)
+    finally:
+        os.close(master)
+        os.close(slave)
+        server.close()
+    c = status["corrections"]
+    assert c["enabled"] and c["state"] == "STREAMING" and c["connects"] == 1
+    assert c["frames"] >= 5 and c["bad_frames"] >= 1 and c["age_s"] is not None
+    assert got.count(frames) >= 5 and b"garbage" not in got and bytes(corrupt[:20]) not in got

@@ -222,3 +222,23 @@ def test_kvh_output_units_reach_the_parser_and_the_replay(tmp_path):
     with pytest.raises(ConfigError) as exc:
         load_settings(bad)
     assert exc.value.key == "imu.gyro_units" and "kvh" in str(exc.value)
+
+
+@pytest.mark.parametrize("lines, key", [
+    ('caster = "ntrip://c.example.net:2101/M"\nsource = "tcp://127.0.0.1:2101"', "corrections.source"),
+    ('source = "bogus://nowhere"', "corrections.source"),
+])
+def test_a_raw_rtcm_source_is_checked_at_start_up(tmp_path, lines, key):
+    """[corrections] source (a raw RTCM stream) instead of caster: not both, and a URL the
+    transports know."""
+    text = EXAMPLE.read_text()
+    start = text.index("[corrections]")
+    section = text[start:text.index("\n[", start + 1)]
+    kept = [line for line in section.splitlines()
+            if not line.startswith(("enabled", "caster", "credentials_file", "# source"))]
+    kept.insert(1, f"enabled = true\n{lines}")
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(section, "\n".join(kept)).replace('"../drivers/', f'"{ROOT}/drivers/'))
+    with pytest.raises(ConfigError) as exc:
+        load_settings(path)
+    assert exc.value.key == key, str(exc.value)

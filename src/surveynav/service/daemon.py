@@ -111,6 +111,7 @@ class Daemon:
         self.sources: dict[str, object] = {}
         self.outputs: list = []
         self.ntrip = None
+        self.rtcm_stream = None  # TransportCorrections, with [corrections] source
         self._stop: asyncio.Event | None = None
         self.shutdown_s: float | None = None  # s, how long the last stop took
         # () -> True if SIGTERM/SIGINT came before the loop's own handlers were in place
@@ -228,7 +229,10 @@ class Daemon:
         if self.pps_source is not None:
             self._start_pps(self._backoff())
         if s.corrections.enabled and s.gnss is not None:
-            self._start_ntrip()
+            if s.corrections.source:
+                self._start_rtcm_stream()
+            else:
+                self._start_ntrip()
 
     def _start_pps(self, backoff: Backoff) -> None:
         """Start the PPS source; a missing device is retried with backoff, never fatal."""
@@ -286,8 +290,10 @@ class Daemon:
         return Backoff(initial=d.reopen_min_s, maximum=d.reopen_max_s)
 
     def _add_stream(self, name: str, url: str) -> None:
-        src = StreamSource(name, url, lambda raw, ns: self._on_bytes(name, raw, ns),
-                           backoff=self._backoff())
+        self._add_stream_to(name, url, lambda raw, ns: self._on_bytes(name, raw, ns))
+
+    def _add_stream_to(self, name: str, url: str, on_bytes) -> None:
+        src = StreamSource(name, url, on_bytes, backoff=self._backoff())
         self.sources[name] = src
         src.start(self._loop)
 
@@ -300,6 +306,16 @@ class Daemon:
                                  lambda frame: self._loop.call_soon_threadsafe(self._on_rtcm, frame),
                                  gga=lambda: gnss.last_gga)
         self.ntrip.start()
+
+    def _start_rtcm_stream(self) -> None:
+        """RTCM 3 from a raw stream (a base radio on a serial port, a TCP server, a capture):
+        read by a source task like the sensors, reopened with backoff, each frame CRC-checked
+        and forwarded to the receiver as from a caster."""
+        from ..transports.ntrip import TransportCorrections
+
+        self.rtcm_stream = TransportCorrections(None, self._on_rtcm)
+        self._add_stream_to("rtcm", self.settings.corrections.source,
+                            lambda raw, ns: self.rtcm_stream.feed(raw))
 
     # -- callbacks (all on the loop) -----------------------------------------------------------
     def _on_bytes(self, name: str, raw: bytes, host_ns: int) -> None:

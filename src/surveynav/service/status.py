@@ -10,6 +10,8 @@ import dataclasses
 import math
 import time
 
+from ..transports.backoff import LinkState
+from ..transports.ntrip import NtripState
 from .messages import _num, gps_week_sow
 
 
@@ -41,9 +43,15 @@ def _sensor(name: str, pipe, daemon, now: float) -> dict:
 
 
 def _corrections(daemon) -> dict:
-    if daemon.ntrip is None:
+    link = daemon.ntrip if daemon.ntrip is not None else daemon.rtcm_stream
+    if link is None:
         return {"enabled": False, "state": "OFF", "age_s": None}
-    st = daemon.ntrip.stats
+    st = link.stats
+    if link is daemon.rtcm_stream:  # a raw stream: its state and counts are its source task's
+        src = daemon.sources["rtcm"]
+        st.state = NtripState.STREAMING if src.state is LinkState.OPEN else NtripState.WAITING
+        opened = src.state is LinkState.OPEN or src.link.failures > 0  # (failures count open links)
+        st.connects, st.failures = src.link.reopens + opened, src.link.failures
     age = st.correction_age()
     fix = daemon.pipeline.last_fix
     return {"enabled": True, "state": st.state.value, "age_s": None if age is None else round(age, 3),

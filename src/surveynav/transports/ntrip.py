@@ -390,7 +390,11 @@ class TransportCorrections:
 
     def poll(self, max_bytes: int = 65536) -> int:
         """Read, check and forward; returns the number of frames forwarded."""
-        data = self.source.read(max_bytes)
+        return self.feed(self.source.read(max_bytes))
+
+    def feed(self, data: bytes) -> int:
+        """Check and forward the frames of ``data`` (bytes a caller read, e.g. the daemon's
+        source task); returns the number of frames forwarded."""
         if not data:
             return 0
         s, bad_before = self.stats, self._parser.stats.bad_frames
