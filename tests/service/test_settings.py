@@ -63,6 +63,19 @@ def test_errors_name_file_key_value(tmp_path, old, new, key):
     assert exc.value.key == key and str(path) in str(exc.value)
 
 
+def _corrections_enabled(tmp_path, keys: str):
+    """The example config with [corrections] enabled and only ``keys`` naming its link."""
+    text = EXAMPLE.read_text()
+    start = text.index("[corrections]")
+    section = text[start:text.index("\n[", start + 1)]
+    kept = [line for line in section.splitlines()
+            if not line.startswith(("enabled", "caster", "credentials_file", "# source"))]
+    kept.insert(1, f"enabled = true\n{keys}")
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(section, "\n".join(kept)).replace('"../drivers/', f'"{ROOT}/drivers/'))
+    return path
+
+
 @pytest.mark.parametrize("caster, why", [
     ("ntrips://caster.example.net:443/MOUNT", "expected ntrip://"),  # TLS: not supported
     ("tcp://192.0.2.1:2101", "expected ntrip://"),
@@ -72,14 +85,7 @@ def test_errors_name_file_key_value(tmp_path, old, new, key):
 def test_a_caster_the_client_cannot_use_stops_start_up(tmp_path, caster, why):
     """The caster URL is checked by the NTRIP client's own parser at start-up, not when the
     client first connects (then the daemon had already started, and stopped)."""
-    text = EXAMPLE.read_text()
-    start = text.index("[corrections]")
-    section = text[start:text.index("\n[", start + 1)]
-    lines = [line for line in section.splitlines()
-             if not line.startswith(("enabled", "caster", "credentials_file"))]
-    lines.insert(1, f'enabled = true\ncaster = "{caster}"')
-    path = tmp_path / "bad.toml"
-    path.write_text(text.replace(section, "\n".join(lines)).replace('"../drivers/', f'"{ROOT}/drivers/'))
+    path = _corrections_enabled(tmp_path, f'caster = "{caster}"')
     with pytest.raises(ConfigError) as exc:
         load_settings(path)
     assert exc.value.key == "corrections.caster" and why in str(exc.value), str(exc.value)
@@ -231,14 +237,7 @@ def test_kvh_output_units_reach_the_parser_and_the_replay(tmp_path):
 def test_a_raw_rtcm_source_is_checked_at_start_up(tmp_path, lines, key):
     """[corrections] source (a raw RTCM stream) instead of caster: not both, and a URL the
     transports know."""
-    text = EXAMPLE.read_text()
-    start = text.index("[corrections]")
-    section = text[start:text.index("\n[", start + 1)]
-    kept = [line for line in section.splitlines()
-            if not line.startswith(("enabled", "caster", "credentials_file", "# source"))]
-    kept.insert(1, f"enabled = true\n{lines}")
-    path = tmp_path / "bad.toml"
-    path.write_text(text.replace(section, "\n".join(kept)).replace('"../drivers/', f'"{ROOT}/drivers/'))
+    path = _corrections_enabled(tmp_path, lines)
     with pytest.raises(ConfigError) as exc:
         load_settings(path)
     assert exc.value.key == key, str(exc.value)

@@ -47,17 +47,19 @@ def _corrections(daemon) -> dict:
     if link is None:
         return {"enabled": False, "state": "OFF", "age_s": None}
     st = link.stats
+    state, connects, failures = st.state, st.connects, st.failures
     if link is daemon.rtcm_stream:  # a raw stream: its state and counts are its source task's
         src = daemon.sources["rtcm"]
-        st.state = NtripState.STREAMING if src.state is LinkState.OPEN else NtripState.WAITING
-        opened = src.state is LinkState.OPEN or src.link.failures > 0  # (failures count open links)
-        st.connects, st.failures = src.link.reopens + opened, src.link.failures
+        is_open = src.state is LinkState.OPEN
+        state = NtripState.STREAMING if is_open else NtripState.WAITING
+        failures = src.link.failures  # (counted only for links that were open)
+        connects = src.link.reopens + (is_open or failures > 0)
     age = st.correction_age()
     fix = daemon.pipeline.last_fix
-    return {"enabled": True, "state": st.state.value, "age_s": None if age is None else round(age, 3),
+    return {"enabled": True, "state": state.value, "age_s": None if age is None else round(age, 3),
             "receiver_age_s": None if fix is None else fix.correction_age,
             "frames": st.frames, "bad_frames": st.bad_frames, "bytes": st.bytes,
-            "connects": st.connects, "failures": st.failures,
+            "connects": connects, "failures": failures,
             "types": {str(k): v for k, v in sorted(st.type_counts.items())}}
 
 
