@@ -194,6 +194,36 @@ def test_fix_between_imu_samples_is_taken_back_along_the_velocity():
     assert np.linalg.norm(y) < 2e-3
 
 
+def test_fix_velocity_between_imu_samples_is_taken_back_along_the_acceleration():
+    """In a 3.3 m/s^2 turn a fix valid 7 ms before the IMU epoch is compared with the INS velocity
+    at the fix time: its innovation equals that of a fix at the epoch itself (the engine's own
+    acceleration, from the interval's specific force, takes the INS velocity back)."""
+    drive = _drive()
+    tr = drive.truth
+    i = tr.index_at(tr.t[0] + 99.13)  # in the turn of the `short` drive
+    eng = Engine(_config(drive))
+    j = tr.index_at(drive.motion_start_t - 1.0)
+    eng.initialize(tr.t[j], tr.lat[j], tr.lon[j], tr.h[j], tuple(tr.vel_ned[j]), tr.roll[j],
+                   tr.pitch[j], tr.heading[j])
+    for s in drive.imu:
+        if tr.t[j] < s.t <= tr.t[i] + 1e-6:
+            eng.add_imu(s)
+
+    def fix_at(k0, a):  # the truth between samples k0 and k0 + 1, a of the way
+        lerp = lambda x: x[k0] + a * (x[k0 + 1] - x[k0])  # noqa: E731
+        return GnssFix(t=float(lerp(tr.t)), lat=float(lerp(tr.lat)), lon=float(lerp(tr.lon)),
+                       h=float(lerp(tr.h)), vel_ned=tuple(map(float, lerp(tr.vel_ned))))
+
+    def vel_innovation(fix):
+        block = next(b for b in eng._gnss_blocks(fix, tr.t[i]) if b.kind == "gnss_vel")
+        return block.y
+
+    now, back = fix_at(i - 1, 1.0), fix_at(i - 1, 0.3)
+    change = np.asarray(now.vel_ned) - np.asarray(back.vel_ned)
+    assert np.linalg.norm(change) > 0.02  # 7 ms at 3.3 m/s^2
+    assert np.linalg.norm(vel_innovation(back) - vel_innovation(now)) < 0.003
+
+
 def test_history_holds_what_a_smoother_needs():
     eng, _ = _baseline()
     hist = eng.history

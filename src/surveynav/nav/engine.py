@@ -109,6 +109,7 @@ class Engine(EngineUpdates):
         self._last_gnss_t = -math.inf
         self._moved = False
         self._rate = (0.0, 0.0, 0.0)
+        self._f_b = (0.0, 0.0, 0.0)  # m/s^2, the last sample's corrected specific force
         self.gnss_vel_counts = [0, 0]  # accepted, rejected velocity blocks
         self.zupt_counts = [0, 0]  # accepted, rejected zero-velocity updates
         self.course_inits = 0  # headings taken from the GNSS course (COURSE_INIT_SIGMA_RAD)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ..types import InnovationStats, Solution, new_solution
+from . import earth
 from . import error_model as em
 from . import measurements as ms
 from .filter import Block
@@ -128,7 +129,11 @@ class EngineUpdates:
         blocks = [Block(y, H, R, "gnss")]
         if cfg.gnss_use_velocity and f.vel_ned is not None:
             sv = f.sigma_vel_ned if f.sigma_vel_ned is not None else cfg.gnss_sigma_vel_m_s
-            y, H, R = ms.gnss_velocity(self.nav, f.vel_ned, sv, cfg.gnss_lever_arm_b, self._rate)
+            nav = self.nav
+            accel_n = nav.mat_nb @ np.asarray(self._f_b)  # kinematic: specific force + gravity
+            accel_n[2] += earth.gravity(nav.lat(), nav.h)
+            y, H, R = ms.gnss_velocity(nav, f.vel_ned, sv, cfg.gnss_lever_arm_b, self._rate,
+                                       accel_n, t - f.t)
             blocks.append(Block(y, H, R, "gnss_vel"))
         return blocks
 
@@ -219,6 +224,7 @@ class EngineUpdates:
         ca, sa = math.cos(alpha), math.sin(alpha)
         s6 = c[6] if -1.0 <= c[6] <= 1.0 else math.copysign(1.0, c[6])
         self._rate = (gx, gy, gz)
+        self._f_b = (ax, ay, az)
         sen = self._sensors
         return new_solution(
             t, lat, lon, nav.h, (ca * v[0] - sa * v[1], sa * v[0] + ca * v[1], v[2]),

@@ -61,18 +61,23 @@ def gnss_position(nav, lat: float, lon: float, h: float, sigma_ned, lever_b, dt_
     return y, H, R
 
 
-def gnss_velocity(nav, vel_ned, sigma_vel_ned, lever_b, rate_b):
+def gnss_velocity(nav, vel_ned, sigma_vel_ned, lever_b, rate_b, accel_n=(0.0, 0.0, 0.0),
+                  dt_back=0.0):
     """DGPS antenna velocity minus INS (Kumagai 2002 eq. (6) rows 4-6 with a lever arm), 3 rows.
 
     ``rate_b`` (3,) rad/s is the bias-corrected body rate; the antenna moves at
     ``v + C_nb (omega_nb x l)``, with ``omega_nb ~ omega_ib`` (Earth and transport rate times a
-    metre lever arm are below 1e-4 m/s). Returns y (3,) m/s in n, H (3, 18), R (3, 3).
+    metre lever arm are below 1e-4 m/s). ``accel_n`` (3,) m/s^2 is the INS acceleration in n
+    (x, y, down) and ``dt_back`` s how long before ``nav.t`` the fix is valid: the INS velocity
+    is taken back to the fix time, ``v - a dt_back`` (as :func:`gnss_position` takes the
+    position back; without it 10 ms at 2 m/s^2 is 0.02 m/s of false innovation).
+    Returns y (3,) m/s in n, H (3, 18), R (3, 3).
     """
     c_ng = _rot_ng(nav.wander())
     mat_nb = nav.mat_nb
     lever = np.asarray(lever_b, dtype=float)
     rot_b = np.array(_cross(rate_b, lever_b))
-    v_ant = nav.vel_n + mat_nb @ rot_b
+    v_ant = nav.vel_n - np.asarray(accel_n, dtype=float) * dt_back + mat_nb @ rot_b
     y = c_ng @ np.asarray(vel_ned, dtype=float) - v_ant
     H = np.zeros((3, N_STATES))
     H[:, 2:5] = -np.eye(3)
