@@ -31,3 +31,51 @@ def test_closed_pipe_ends_quietly(tmp_path):
     cmd = f"{sys.executable} -m surveynav.cli decode nmea {big} | head -c 10 >/dev/null"
     out = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True)
     assert "Traceback" not in out.stderr and "BrokenPipe" not in out.stderr
+
+
+def _cli(*argv, timeout=120):
+    out = subprocess.run([sys.executable, "-m", "surveynav.cli", *map(str, argv)],
+                         capture_output=True, text=True, timeout=timeout)
+    assert "Traceback" not in out.stderr, out.stderr
+    return out.returncode, out.stderr
+
+
+def test_output_paths_and_numbers_are_checked_before_any_work(tmp_path):
+    """A bad --out or --duration stops the command at once, naming the flag and the path or value
+    (before: a traceback, for `experiment` only after every seed had run)."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    missing = tmp_path / "no-such-dataset"  # never read: the arguments fail first
+    cases = [
+        (("export", missing, "--format", "csv", "--out", afile / "x.csv"), "--out", "is a file, not a folder"),
+        (("export", missing, "--format", "kml", "--out", tmp_path), "--out", "is a folder"),
+        (("export", missing, "--format", "csv", "--out", tmp_path / "x.csv", "--interval", "nan"),
+         "--interval", "finite"),
+        (("process", missing, "--json", tmp_path), "--json", "is a folder"),
+        (("smooth", missing, "--out", afile / "s.csv"), "--out", "is a file"),
+        (("report", missing, "--out", afile), "--out", "a folder is needed"),
+        (("simulate", "--out", afile), "--out", "a folder is needed"),
+        (("simulate", "--out", tmp_path / "s", "--duration", "-5"), "--duration", "above 0"),
+        (("simulate", "--out", tmp_path / "s", "--seed", "-1"), "--seed", "0 or more"),
+        (("experiment", "paper", "--out", afile), "--out", "a folder is needed"),
+        (("log", "info", afile, "--gap", "0"), "--gap", "above 0"),
+    ]
+    for argv, flag, words in cases:
+        rc, err = _cli(*argv)
+        assert rc == 2 and flag in err and words in err, (argv, err)
+    assert not (tmp_path / "s").exists()
+
+
+def test_experiment_windows_past_the_drive_are_an_error(tmp_path):
+    """The `short` drive moves for 90 s: the paper's windows (180-360 s) cannot be measured."""
+    rc, err = _cli("experiment", "paper", "--scenario", "short", "--out", tmp_path / "e",
+                   "--no-progress", "--jobs", "1")
+    assert rc == 2 and "--windows 180:360 s: past the end of the drive" in err, err
+    rc, err = _cli("experiment", "paper", "--scenario", "short", "--duration", "30",
+                   "--out", tmp_path / "e", "--no-progress", "--jobs", "1")
+    assert rc == 2 and "ends before the vehicle moves" in err, err
+
+
+def test_a_bad_listen_endpoint_is_an_error_not_a_traceback():
+    rc, err = _cli("listen", "--endpoint", "foo", "--timeout", "1")
+    assert rc == 2 and "--endpoint" in err

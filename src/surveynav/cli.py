@@ -77,6 +77,12 @@ def main(argv: list[str] | None = None) -> int:
         # Point stdout at /dev/null so the interpreter's final flush does not raise again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, what a shell reports for a tool killed by the signal
+    except OSError as exc:  # after BrokenPipeError, one of its kind
+        # a file the command reads or writes (disk full, a path that went away): one line, not a
+        # traceback; paths given as flags are checked before the work starts (commands.argtypes)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"surveynav {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

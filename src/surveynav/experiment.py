@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dataset import dataset_from_drive
+from .errors import DatasetError
 from .evaluate import errors_ned, horizontal_stats
 from .runner import run_engine
 from .sim.drive import SimDrive, simulate
@@ -115,6 +116,7 @@ def run_seed(scenario: Scenario, seed: int, windows=PAPER_WINDOWS_S, duration_s:
              progress: bool = False) -> SeedRun:
     """Simulate one seed and run both strategies on the identical data."""
     drive = simulate(scenario, seed, duration_s=duration_s)
+    _check_windows_fit(drive, windows, seed)
     ds = dataset_from_drive(drive)
     offset = drive.motion_start_t - drive.imu[0].t  # drive-relative -> first-IMU-relative
     runs = {}
@@ -127,6 +129,23 @@ def run_seed(scenario: Scenario, seed: int, windows=PAPER_WINDOWS_S, duration_s:
                                            sol.vms_scale_factor[idx] * 1e6, sol.sigma_pos_ned[idx])
     vt = drive.vms_truth
     return SeedRun(seed, drive.motion_start_t, runs, vt.t - drive.motion_start_t, vt.scale_factor * 1e6)
+
+
+def _check_windows_fit(drive: SimDrive, windows, seed: int) -> None:
+    """The windows (s after the drive starts moving) must lie in the drive, or there is nothing to
+    measure (the error names the flags to change)."""
+    static = drive.motion_start_t - drive.start_t
+    moving = float(drive.truth.t[-1]) - drive.motion_start_t
+    if moving <= 0.0:
+        total = float(drive.truth.t[-1]) - drive.start_t
+        raise DatasetError(f"the drive (seed {seed}) is {total:.0f} s long and ends before the "
+                           f"vehicle moves ({static:.0f} s static at the start): --duration must "
+                           f"be above that")
+    for a, b in windows:
+        if b > moving:
+            raise DatasetError(f"--windows {a:g}:{b:g} s: past the end of the drive, which moves for "
+                               f"{moving:.0f} s (seed {seed}; a longer --duration or scenario, or "
+                               f"earlier windows)")
 
 
 def _run_one(job) -> SeedRun:

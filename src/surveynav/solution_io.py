@@ -7,6 +7,7 @@ ppm (``eps_s * 1e6``: counted distance = true distance * (1 + eps_s)).
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,8 @@ import numpy as np
 
 from .errors import DatasetError
 from .types import NavMode, Solution
+
+_log = logging.getLogger(__name__)
 
 DEG = math.pi / 180.0
 COLUMNS = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "vn_m_s", "ve_m_s", "vd_m_s", "roll_deg", "pitch_deg",
@@ -96,12 +99,16 @@ def read_solutions_csv(path) -> list[Solution]:
     path = Path(path)
     if not path.exists():
         raise DatasetError(f"{path}: file not found")
-    lines = path.read_text(encoding="ascii").splitlines()
+    try:
+        lines = path.read_text(encoding="ascii").splitlines()
+    except UnicodeDecodeError:
+        raise DatasetError(f"{path}: not a surveynav solution CSV (not ASCII text)") from None
     header = tuple(lines[0].split(",")) if lines else ()
     if header[:len(COLUMNS)] != COLUMNS:
         raise DatasetError(f"{path}: not a surveynav solution CSV (header differs)")
     extras = [(j, EXTRA_FIELDS[name]) for j, name in enumerate(header) if name in EXTRA_FIELDS]
     out = []
+    unusable: list[int] = []  # lines without a finite time and position
     for i, line in enumerate(lines[1:], start=2):
         f = line.split(",")
         if len(f) != len(header):
@@ -112,12 +119,18 @@ def read_solutions_csv(path) -> list[Solution]:
             more = _extra_fields(f, extras)
         except ValueError as exc:
             raise DatasetError(f"{path}: line {i}: {exc}") from None
+        if not all(map(math.isfinite, v[:4])):
+            unusable.append(i)
+            continue
         out.append(Solution(t=v[0], lat=v[1] * DEG, lon=v[2] * DEG, h=v[3], vel_ned=(v[4], v[5], v[6]),
                             roll=v[7] * DEG, pitch=v[8] * DEG, heading=v[9] * DEG,
                             sigma_pos_ned=(v[10], v[11], v[12]), sigma_vel_ned=(v[13], v[14], v[15]),
                             sigma_att=(v[16] * DEG, v[17] * DEG, v[18] * DEG), mode=mode,
                             vms_scale_factor=v[19] * 1e-6, vms_boresight_azimuth=v[20] * DEG,
                             vms_boresight_pitch=v[21] * DEG, **more))
+    if unusable:
+        _log.warning("%s: dropped %d line(s) without a finite time and position (first: line %d)",
+                     path, len(unusable), unusable[0])
     return out
 
 

@@ -72,3 +72,39 @@ def test_export_sbet_of_a_smoothed_data_set(tmp_path):
     assert np.degrees(np.abs(heading_err)).max() < 0.5
     lat_err_m = (rec["latitude"] - np.interp(rec["time"], sow, truth.lat)) * 6.36e6
     assert np.abs(lat_err_m).max() < 5.0
+
+
+def test_unusable_solution_csvs_are_named_errors(tmp_path, solution_csv, capsys):
+    """A header-only CSV, a binary file and a one-row CSV stop export and report with a message
+    (before: an empty KML with exit 0, or a traceback)."""
+    lines = solution_csv.read_text().splitlines()
+    header_only = tmp_path / "header.csv"
+    header_only.write_text(lines[0] + "\n")
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(bytes(range(256)) * 8)
+    one_row = tmp_path / "one.csv"
+    one_row.write_text("\n".join(lines[:2]) + "\n")
+    for path, words in ((header_only, "no solutions"), (binary, "not ASCII text")):
+        for argv in (["export", str(path), "--format", "kml", "--out", str(tmp_path / "t.kml")],
+                     ["report", str(path), "--out", str(tmp_path / "r")]):
+            assert main(argv) == 2
+            assert words in capsys.readouterr().err
+    assert main(["report", str(one_row), "--out", str(tmp_path / "r1")]) == 2
+    assert "a report needs at least two" in capsys.readouterr().err
+    assert not (tmp_path / "t.kml").exists() and not (tmp_path / "r").exists()
+
+
+def test_rows_without_a_finite_position_are_dropped_with_a_warning(tmp_path, solution_csv, caplog):
+    """A NaN latitude (a hand-edited or damaged file) is not written into the GeoJSON as a bare
+    NaN, which is not JSON."""
+    lines = solution_csv.read_text().splitlines()
+    fields = lines[5].split(",")
+    fields[1] = "nan"
+    lines[5] = ",".join(fields)
+    damaged = tmp_path / "damaged.csv"
+    damaged.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "t.geojson"
+    assert main(["export", str(damaged), "--format", "geojson", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the GeoJSON"))
+    assert len(doc["features"][0]["geometry"]["coordinates"]) == 99
+    assert "dropped 1 line(s)" in caplog.text and "line 6" in caplog.text

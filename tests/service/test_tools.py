@@ -68,6 +68,50 @@ def test_log_info_summary_and_truncated_file(tmp_path):
     assert len(list(read_messages(cut))) == part["messages"]
 
 
+def _chunk_ends(path):
+    """File offsets where each chunk record ends (its compressed records are its last field)."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    ends = []
+    with open(path, "rb") as fh:
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                ends.append(fh.tell())
+    return ends
+
+
+def test_a_damaged_chunk_is_skipped_and_counted_and_the_rest_read(tmp_path):
+    path = _write_log(tmp_path)
+    whole = summarize(path)
+    ends = _chunk_ends(path)
+    assert len(ends) >= 4
+    data = bytearray(path.read_bytes())
+    end = ends[len(ends) // 2]
+    data[end - 24:end - 8] = bytes(16)  # inside the middle chunk's compressed records
+    bad = tmp_path / "damaged.mcap"
+    bad.write_bytes(bytes(data))
+    info = summarize(bad)
+    assert info["damaged_chunks"] == 1
+    # the chunks after the damaged one are read: only the damaged chunk's messages are missing
+    assert 0 < whole["messages"] - info["messages"] < whole["messages"] // 2
+    out = subprocess.run([sys.executable, "-m", "surveynav.cli", "log", "info", str(bad)],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0 and "1 chunk(s) unreadable and skipped" in out.stdout, out.stderr
+
+
+def test_log_info_names_what_is_not_an_mcap_log(tmp_path):
+    (tmp_path / "random.mcap").write_bytes(bytes(range(256)) * 20)
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    cases = {"random.mcap": "not an MCAP log", "empty.mcap": "empty file",
+             "missing.mcap": "no such file", ".": "is a folder"}
+    for name, words in cases.items():
+        out = subprocess.run([sys.executable, "-m", "surveynav.cli", "log", "info",
+                              str(tmp_path / name)], capture_output=True, text=True, timeout=30)
+        assert out.returncode == 2 and words in out.stderr, (name, out.stderr)
+        assert "Traceback" not in out.stderr
+
+
 class _FullDisk(io.BytesIO):
     def write(self, b):
         if self.tell() + len(b) > 3000:

@@ -114,18 +114,17 @@ def _byte_decoder(fmt: str, config: str | None) -> tuple[object, Callable[[bytes
 
 def _decode_can(path: Path, dbc: str | None, message: str | None, out: TextIO) -> tuple[int, int, int]:
     import can
-    import cantools
 
     if not dbc or not message:
         raise ConfigError("<command line>", "--dbc/--message", (dbc, message),
                           "decode can needs --dbc FILE and --message NAME")
+    from ..protocols.wheel_can import load_dbc
+
+    db = load_dbc(dbc)  # an unreadable or unknown-format file: ConfigError naming it
     try:
-        db = cantools.database.load_file(dbc)
         spec = db.get_message_by_name(message)
     except KeyError:
         raise ConfigError(dbc, "--message", message, "no such message in the DBC") from None
-    except (OSError, cantools.database.UnsupportedDatabaseFormatError) as exc:
-        raise ConfigError(dbc, "--dbc", dbc, f"cannot read the DBC: {exc}") from None
     records = bad = nbytes = 0
     for msg in _can_frames(can, path):
         nbytes += len(msg.data)

@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from .argtypes import non_negative_int, positive_seconds
+
 HELP = "run the daemon on simulated hardware stand-ins"
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
@@ -34,14 +36,14 @@ The three files differ only in [imu]: copy that section for a vehicle with that 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = DESCRIPTION
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.add_argument("--duration", type=float, default=60.0, metavar="S",
+    parser.add_argument("--duration", type=positive_seconds, default=60.0, metavar="S",
                         help="seconds of driving to play (default %(default)s)")
     parser.add_argument("--imu", choices=tuple(IMU_CONFIGS), default=None,
                         help="which IMU the stand-ins play, by picking its demo config "
                              "(default ch10: config/demo.toml)")
     parser.add_argument("--config", type=Path, default=None, metavar="FILE",
                         help="daemon config instead of the --imu one (default config/demo.toml)")
-    parser.add_argument("--seed", type=int, default=1, help="simulation seed (default 1)")
+    parser.add_argument("--seed", type=non_negative_int, default=1, help="simulation seed (default 1)")
     parser.add_argument("--start-offset", type=float, default=160.0, metavar="S",
                         help="start this far into the paper scenario (default %(default)s: "
                              "20 s of static alignment, then driving)")

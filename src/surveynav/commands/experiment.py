@@ -8,19 +8,21 @@ import os
 import time
 from pathlib import Path
 
+from .argtypes import output_dir, positive_seconds
+
 HELP = "reproduce an experiment (paper: Kumagai 2002)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", choices=("paper",), help="which experiment (paper: Kumagai 2002, Figs. 7-9)")
     parser.add_argument("--seeds", type=int, default=1, metavar="N", help="seeds 1..N (default: 1)")
-    parser.add_argument("--out", default="runs/experiment", metavar="DIR",
+    parser.add_argument("--out", default="runs/experiment", metavar="DIR", type=output_dir,
                         help="folder for metrics.json and the figures (default: runs/experiment)")
     parser.add_argument("--scenario", default=None, metavar="NAME|FILE",
                         help="scenario to simulate instead of the built-in 'paper'")
     parser.add_argument("--windows", default=None, metavar="A:B,...",
                         help="INS/VMS windows, s after the drive starts (default: 180:360,540:720)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S", help="cut the drive after S s")
+    parser.add_argument("--duration", type=positive_seconds, default=None, metavar="S", help="cut the drive after S s")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                         help="progress bars on stderr (default: on; one line per seed with --jobs > 1)")
     parser.add_argument("--jobs", type=int, default=None, metavar="J",

@@ -43,7 +43,14 @@ def _human(topic: str, msg: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     from ..service.publisher import subscribe
 
-    sock = subscribe(args.endpoint, args.topic, args.curve_secret, args.curve_server)
+    import zmq
+
+    from ..errors import ConfigError
+    try:
+        sock = subscribe(args.endpoint, args.topic, args.curve_secret, args.curve_server)
+    except zmq.ZMQError as exc:
+        raise ConfigError("<command line>", "--endpoint", args.endpoint,
+                          f"{exc} (a ZeroMQ endpoint such as tcp://127.0.0.1:5557)") from None
     n = 0
     try:
         while args.count == 0 or n < args.count:

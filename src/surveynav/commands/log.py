@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from .argtypes import positive_seconds
+
 HELP = "inspect raw MCAP logs (surveynav log info FILE)"
 
 
@@ -13,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     info = sub.add_parser("info", help="duration, channels, message rates and gaps of a log")
     info.add_argument("file", metavar="FILE", help="a surveynav .mcap log (complete or truncated)")
     info.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    info.add_argument("--gap", type=float, default=None, metavar="S",
+    info.add_argument("--gap", type=positive_seconds, default=None, metavar="S",
                       help="report gaps longer than S seconds (default: 5 nominal periods)")
 
 
@@ -25,6 +27,9 @@ def _print(summary: dict) -> None:
     if summary["gps_start_s"] is not None:
         print(f"GPS time    {summary['gps_start_s']:.3f} .. {summary['gps_end_s']:.3f} s")
     print(f"messages    {summary['messages']}")
+    if summary["damaged_chunks"]:
+        print(f"damaged     {summary['damaged_chunks']} chunk(s) unreadable and skipped "
+              f"(their messages are missing from the figures below)")
     print(f"{'channel':<10} {'messages':>9} {'samples':>8} {'rate/Hz':>9} {'bytes':>10} {'gaps':>5} "
           f"{'longest gap/s':>14}  time base")
     for name, c in summary["channels"].items():

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError, DatasetError
+from .argtypes import check_output_file, output_file
 
 HELP = "run the filter over a data set folder or an MCAP log"
 
@@ -41,8 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="drop GNSS in these windows, s from the first IMU sample (e.g. 300:360,480:540)")
     parser.add_argument("--truth", metavar="FILE", default=None,
                         help="reference trajectory (truth.nav layout; default: DIR/truth.txt if present)")
-    parser.add_argument("--json", metavar="FILE", default=None, help="write the figures as JSON")
-    parser.add_argument("--out", metavar="FILE.csv", default=None,
+    parser.add_argument("--json", metavar="FILE", default=None, type=output_file, help="write the figures as JSON")
+    parser.add_argument("--out", metavar="FILE.csv", default=None, type=output_file,
                         help="solution CSV (default: DIR/solution_<strategy>.csv)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                         help="progress bar on stderr (default: on)")
@@ -60,6 +61,10 @@ def _load(path: Path, truth: str | None):
             print(f"surveynav process: {path.name} is part {len(ds.parts) - 1} of a rotated log; "
                   f"replaying from its first part: {', '.join(p.name for p in ds.parts)}",
                   file=sys.stderr)
+        if ds.damaged_chunks:
+            print(f"surveynav process: warning: {path.name}: {ds.damaged_chunks} damaged chunk(s) "
+                  f"skipped (about a second of data each; `surveynav log info` shows the gaps)",
+                  file=sys.stderr)
         if truth:
             ds.truth = read_truth(Path(truth))
         return ds
@@ -74,11 +79,12 @@ def run(args: argparse.Namespace) -> int:
     outages = parse_windows(args.gnss_outages)
     began = time.perf_counter()
     path = Path(args.dataset)
-    ds = _load(path, args.truth)
     strategy = Strategy(args.strategy)
+    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / f"solution_{strategy.value}.csv"
+    ds = _load(path, args.truth)
+    check_output_file(out)  # before the run: a read-only data set folder fails now, not after it
     result = run_engine(ds, strategy, gnss_outages=outages, use_odometer=not args.no_odometer,
                         progress=args.progress)
-    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / f"solution_{strategy.value}.csv"
     write_solutions_csv(out, result.solutions)
     wall = time.perf_counter() - began
     report = {"dataset": str(path), "strategy": strategy.value, "odometer": not args.no_odometer,
@@ -89,8 +95,9 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     if not result.solutions:
+        where = "dataset.toml [init] static_s" if path.is_dir() else "the recorded run's alignment"
         print(f"surveynav process: warning: no solution: {result.duration_s:.1f} s of IMU data do not cover "
-              f"the alignment ({ds.config.static_s:g} s, dataset.toml [init] static_s)", file=sys.stderr)
+              f"the alignment ({ds.config.static_s:g} s, {where})", file=sys.stderr)
     print(summary(report))
     return 0
 

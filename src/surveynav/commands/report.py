@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .argtypes import output_dir
 from .smooth import add_run_arguments, run_options
 
 HELP = "plots and a one-page summary of a run"
@@ -12,7 +13,7 @@ HELP = "plots and a one-page summary of a run"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_run_arguments(parser, method_default="forward")
-    parser.add_argument("--out", metavar="DIR", required=True, help="folder for the PNGs and summary.html")
+    parser.add_argument("--out", metavar="DIR", required=True, type=output_dir, help="folder for the PNGs and summary.html")
     parser.add_argument("--title", default=None, help="title of the figures (default: INPUT's name)")
 
 

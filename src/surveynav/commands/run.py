@@ -6,13 +6,15 @@ import argparse
 import logging
 import signal
 
+from .argtypes import positive_seconds
+
 HELP = "run the navigation daemon from a config file"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", required=True, metavar="FILE",
                         help="daemon configuration (TOML, see config/vehicle.example.toml)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=positive_seconds, default=None, metavar="S",
                         help="stop after S seconds (default: run until SIGTERM/SIGINT)")
     parser.add_argument("--log-level", default="INFO",
                         choices=("DEBUG", "INFO", "WARNING", "ERROR"), help="journal verbosity")

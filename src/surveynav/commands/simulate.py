@@ -7,15 +7,17 @@ import dataclasses
 import sys
 import time
 
+from .argtypes import non_negative_int, output_dir, positive_seconds
+
 HELP = "simulate a survey drive into a data set folder"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper",
                         help="built-in scenario name (paper, short) or a scenario TOML file (default: paper)")
-    parser.add_argument("--seed", type=int, default=1, help="random seed; same seed, same bytes (default: 1)")
-    parser.add_argument("--out", required=True, help="data set folder to write")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--seed", type=non_negative_int, default=1, help="random seed; same seed, same bytes (default: 1)")
+    parser.add_argument("--out", required=True, type=output_dir, help="data set folder to write")
+    parser.add_argument("--duration", type=positive_seconds, default=None, metavar="S",
                         help="stop the drive after S seconds (default: the whole scenario)")
     parser.add_argument("--imu-rate", type=float, default=None, metavar="HZ",
                         help="IMU output rate, 50-400 Hz (default: the scenario's)")

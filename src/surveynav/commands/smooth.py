@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 from ..errors import ConfigError
+from .argtypes import check_output_file, output_file
 from .process import parse_windows
 
 HELP = "forward/backward/RTS smoothing of a whole record"
@@ -47,9 +48,9 @@ def run_options(args: argparse.Namespace):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_run_arguments(parser, method_default="rts")
-    parser.add_argument("--out", metavar="FILE.csv", default=None,
+    parser.add_argument("--out", metavar="FILE.csv", default=None, type=output_file,
                         help="solution CSV, as `process --out` (default: INPUT/solution_<method>.csv)")
-    parser.add_argument("--json", metavar="FILE", default=None,
+    parser.add_argument("--json", metavar="FILE", default=None, type=output_file,
                         help="figures as JSON: the keys of `process`, plus method and forward "
                              "(the forward filter's figures, same keys)")
 
@@ -61,12 +62,14 @@ def run(args: argparse.Namespace) -> int:
 
     method = SmootherMethod(args.method)
     path = Path(args.input)
+    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / (
+        f"solution_{method.value}.csv")
+    if path.exists():
+        check_output_file(out)  # before the run (a missing INPUT is reported by the loader)
     run_ = pp.run_forward(path, run_options(args), record_history=True)
     if run_.dataset is None:
         raise ConfigError("INPUT", "INPUT", str(path), "smooth needs a data set folder or an MCAP log")
     smoothed = pp.smooth(run_, method)
-    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / (
-        f"solution_{method.value}.csv")
     write_solutions_csv(out, smoothed)
     # the keys of `process` (dataset, strategy, odometer, solution_csv, then the figures), plus
     # input, method and forward

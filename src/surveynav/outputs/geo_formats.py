@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Sequence
 
+from ..errors import DatasetError
 from ..types import Solution
 from .gpstime import iso_utc
 
@@ -30,7 +31,7 @@ def _coord(sol: Solution) -> list[float]:
 def to_geojson(solutions: Sequence[Solution], *, name: str = "surveynav", week: int = 0) -> dict:
     """A FeatureCollection with one LineString feature for the whole trajectory."""
     if len(solutions) < 2:
-        raise ValueError("a LineString needs at least two solutions")
+        raise DatasetError(f"{len(solutions)} solution(s): a LineString needs at least two")
     modes = sorted({s.mode.value for s in solutions})
     feature = {
         "type": "Feature",

@@ -73,6 +73,8 @@ def run_forward(path: str | Path, opts: RunOptions, *, record_history: bool) -> 
         from ..solution_io import read_solutions_csv
 
         sols = read_solutions_csv(path)
+        if not sols:
+            raise DatasetError(f"{path}: no solutions in this CSV (a header only)")
         return Processed(forward=sols, t0=sols[0].t if sols else 0.0, began=began)
     return run_dataset(load_dataset_input(path, opts.truth_file), opts,
                        record_history=record_history, began=began)

@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import DatasetError
 from ..nav.earth import radii
 from ..types import NavMode, Solution
 
@@ -273,10 +274,10 @@ def write_report(inp: ReportInput, out_dir: str | Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")  # files only: no display, same output on a server and a laptop
+    if len(inp.solutions) < 2:
+        raise DatasetError(f"{len(inp.solutions)} solution(s): a report needs at least two")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if len(inp.solutions) < 2:
-        raise ValueError("a report needs at least two solutions")
     s = series(inp)
     figures = [out / "track.png", out / "error.png", out / "sensors.png"]
     plot_track(s, figures[0], inp.title)

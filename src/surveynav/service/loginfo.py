@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .rawlog import RAW_ENCODING, decode_raw, read_messages
+from .rawlog import RAW_ENCODING, check_mcap, decode_raw, read_messages
 
 # A channel's gap is a silence longer than this many of its median message intervals.
 _GAP_PERIODS = 5.0
@@ -70,11 +70,12 @@ def _channel(times: list[int], t0: int, size: int, samples: list[int] | None,
 
 
 def summarize(path: str | Path, gap_s: float | None = None) -> dict:
-    path = Path(path)
+    path = check_mcap(path)
     times: dict[str, list[int]] = {}
     sizes: dict[str, int] = {}
     samples: dict[str, list[int]] = {}
-    for topic, encoding, data, log_ns in read_messages(path):
+    damaged: list[int] = []
+    for topic, encoding, data, log_ns in read_messages(path, damaged):
         times.setdefault(topic, []).append(log_ns)
         sizes[topic] = sizes.get(topic, 0) + len(data)
         if encoding == RAW_ENCODING:
@@ -87,6 +88,7 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     return {
         "file": str(path), "complete": _complete(path), "size_bytes": path.stat().st_size,
         "messages": len(all_t),
+        "damaged_chunks": len(damaged),
         "duration_s": log_s,
         "gps_start_s": min(gps) / 1e9 if gps else None,
         "gps_end_s": max(gps) / 1e9 if gps else None,

@@ -33,12 +33,15 @@ import os
 import struct
 import threading
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Callable, Iterator
 
 from mcap.exceptions import McapError
 from mcap.writer import CompressionType, IndexType, Writer
+
+from ..errors import DatasetError
 
 #: s between the writer's visits to the queue: adds at most this to what a crash can lose
 WRITER_POLL_S = 0.05
@@ -310,17 +313,49 @@ _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish tim
 _OP_CHANNEL, _OP_MESSAGE = 0x04, 0x05
 
 
-def read_messages(path: str | Path) -> Iterator[tuple[str, str, bytes, int]]:
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class _DamagedChunk(Exception):
+    """A chunk's compressed bytes do not decompress."""
+
+
+# what a chunk whose bytes were damaged raises while it is taken apart
+_DAMAGE = (_DamagedChunk, struct.error, UnicodeDecodeError, IndexError)
+
+
+def check_mcap(path: str | Path) -> Path:
+    """``path`` as a Path if it is an MCAP file; else a DatasetError naming what it is."""
+    p = Path(path)
+    if not p.exists():
+        raise DatasetError(f"{p}: no such file")
+    if p.is_dir():
+        raise DatasetError(f"{p}: is a folder, not an MCAP log")
+    with open(p, "rb") as fh:
+        head = fh.read(len(MCAP_MAGIC))
+    if not head:
+        raise DatasetError(f"{p}: empty file, not an MCAP log")
+    if head != MCAP_MAGIC:
+        raise DatasetError(f"{p}: not an MCAP log (it does not start with the MCAP magic bytes)")
+    return p
+
+
+def read_messages(path: str | Path, damaged: list[int] | None = None
+                  ) -> Iterator[tuple[str, str, bytes, int]]:
     """Every message of a log in file order as ``(topic, encoding, data, log_time_ns)``.
 
     Streams the file like ``mcap.reader.NonSeekingReader`` (so a file cut short by a crash is
     read up to its last complete chunk and iteration then stops without an error), but takes
     the records inside each chunk apart with ``struct`` directly: the replay of a long log spends
-    most of its time here otherwise.
+    most of its time here otherwise. A chunk whose bytes were damaged (it does not decompress,
+    or its records do not parse) is skipped, the messages it gave before the damage kept, and
+    its start time appended to ``damaged`` (ns, 0 if unknown); reading goes on with the next.
+    Not an MCAP file (no magic): DatasetError.
     """
     from mcap.records import Channel, Chunk, Message
     from mcap.stream_reader import StreamReader
 
+    check_mcap(path)
     channels: dict[int, tuple[str, str]] = {}
     with open(path, "rb") as fh:
         records = StreamReader(fh, emit_chunks=True).records
@@ -332,7 +367,11 @@ def read_messages(path: str | Path) -> Iterator[tuple[str, str, bytes, int]]:
             except (McapError, EOFError, struct.error, ValueError):
                 return  # truncated tail
             if isinstance(rec, Chunk):
-                yield from _chunk_messages(rec, channels)
+                try:
+                    yield from _chunk_messages(rec, channels)
+                except _DAMAGE:
+                    if damaged is not None:
+                        damaged.append(int(getattr(rec, "message_start_time", 0) or 0))
             elif isinstance(rec, Channel):
                 channels[rec.id] = (rec.topic, rec.message_encoding)
             elif isinstance(rec, Message) and rec.channel_id in channels:
@@ -340,16 +379,25 @@ def read_messages(path: str | Path) -> Iterator[tuple[str, str, bytes, int]]:
 
 
 def _chunk_messages(chunk, channels: dict[int, tuple[str, str]]):
-    if chunk.compression == "lz4":
-        import lz4.frame
+    try:
+        if chunk.compression == "lz4":
+            import lz4.frame
 
-        data = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == "zstd":
-        import zstandard
+            data = lz4.frame.decompress(chunk.data)
+        elif chunk.compression == "zstd":
+            import zstandard
 
-        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
-    else:
-        data = chunk.data
+            data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+        else:
+            data = chunk.data
+    except ImportError:
+        raise
+    except Exception as exc:  # lz4: RuntimeError; zstandard.ZstdError derives from Exception
+        raise _DamagedChunk(str(exc)) from exc
+    # damaged lz4 data may still decompress (the frames carry no checksum): the chunk's CRC of
+    # its uncompressed records tells (~0.2 ms per MB, about 1 % of a replay)
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise _DamagedChunk("CRC mismatch")
     off, n = 0, len(data)
     while off + 9 <= n:
         op, (length,) = data[off], _U64.unpack_from(data, off + 1)
@@ -386,6 +434,7 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     from mcap.records import Chunk, Message, Metadata
     from mcap.stream_reader import StreamReader
 
+    check_mcap(path)
     out: dict[str, dict[str, str]] = {}
     with open(path, "rb") as fh:
         try:

@@ -53,6 +53,7 @@ class McapDataset(Dataset):
     arrivals: list | None = None
     feed_window_s: float = 0.25  # s, the live feed's reordering window
     feed_checkpoint_s: float = 0.1  # s, its checkpoint spacing
+    damaged_chunks: int = 0  # chunks whose bytes were damaged, skipped (rawlog.read_messages)
 
     def engine_config(self, **overrides):
         return dataclasses.replace(engine_config_from_json(self.recorded_engine), **overrides)
@@ -65,6 +66,7 @@ class _Collected:
     wheel: list = dataclasses.field(default_factory=list)
     odometer: list = dataclasses.field(default_factory=list)
     truth: dict = dataclasses.field(default_factory=dict)
+    damaged: list = dataclasses.field(default_factory=list)  # start times of skipped chunks
     motion_start_t: float | None = None
     init_t: float | None = None
     mismatches: int = 0
@@ -94,7 +96,7 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
         recorded_engine=recipe["engine"], mismatches=got.mismatches, parts=tuple(parts),
         arrivals=got.arrivals if feed else None,
         feed_window_s=feed["window_s"] if feed else 0.25,
-        feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1)
+        feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1, damaged_chunks=len(got.damaged))
 
 
 def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
@@ -105,7 +107,7 @@ def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
     where: dict[str, list[int]] = {name: [] for name in channels}
     position = 0
     for path in paths:
-        for topic, encoding, data, _log_ns in read_messages(path):
+        for topic, encoding, data, _log_ns in read_messages(path, got.damaged):
             position += 1
             if encoding == RAW_ENCODING:
                 if topic in reads:
