@@ -30,7 +30,9 @@ Layout (issue 3; every file whitespace-separated text, no header, ``#`` starts a
                 (GPS s) from ``lat_deg lon_deg h_m vn_m_s ve_m_s vd_m_s roll_deg pitch_deg yaw_deg``,
                 all required then]
 ``[source]``    provenance, written by the simulator: ``generator``, ``scenario``, ``seed``,
-                ``motion_start_t_s`` (GPS s the vehicle starts to move; evaluation starts there)
+                ``motion_start_t_s`` (GPS s the vehicle starts to move; evaluation starts there),
+                ``gps_week`` (the GPS week of the seconds-of-week time stamps, for the UTC dates of
+                ``surveynav export``; add it to a recorded set's dataset.toml)
 
 Time: the simulator writes GPS seconds of the week (as KF-GINS data sets do); the engine only needs
 time to increase. Frames and units inside the program: :mod:`surveynav.conventions`.
@@ -111,6 +113,7 @@ class DatasetConfig:
     initial: InitialState | None = None
     motion_start_t: float | None = None  # [source] motion_start_t_s, GPS s (simulated sets)
     source: str = ""  # [source] generator description
+    gps_week: int | None = None  # [source] gps_week: the week of the seconds-of-week stamps
 
 
 @dataclass
@@ -188,6 +191,7 @@ def config_from_toml(root: TomlSection) -> DatasetConfig:
         initial=None,
         motion_start_t=src.float("motion_start_t_s", None),
         source=src.str("generator", ""),
+        gps_week=src.int("gps_week", None, min=0),
     )
     if cfg.init_mode is InitMode.GIVEN:
         cfg = replace(cfg, initial=_given_state(init))

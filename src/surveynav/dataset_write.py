@@ -114,6 +114,7 @@ generator = "surveynav simulate"
 scenario = "{s.name}"
 seed = {drive.seed}
 motion_start_t_s = {drive.motion_start_t:.6f}   # GPS s at which the vehicle starts to move
+gps_week = {s.start_gps_week}                     # the week of the seconds-of-week time stamps
 """
 
 

@@ -108,3 +108,25 @@ def test_rows_without_a_finite_position_are_dropped_with_a_warning(tmp_path, sol
     doc = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the GeoJSON"))
     assert len(doc["features"][0]["geometry"]["coordinates"]) == 99
     assert "dropped 1 line(s)" in caplog.text and "line 6" in caplog.text
+
+
+def test_export_dates_come_from_the_data_sets_week(tmp_path, capsys):
+    """A simulated set says its week ([source] gps_week, 1170 for the paper's 2002 drive): the KML
+    carries 2002 dates, with 2002's 13 leap seconds; its CSV without --gps-week warns."""
+    data = tmp_path / "set"
+    assert main(["simulate", "--scenario", "short", "--out", str(data), "--duration", "70"]) == 0
+    kml = tmp_path / "t.kml"
+    assert main(["export", str(data), "--format", "kml", "--out", str(kml), "--no-progress"]) == 0
+    first = ET.parse(kml).getroot().find(".//{http://www.google.com/kml/ext/2.2}Track/"
+                                          "{http://www.opengis.net/kml/2.2}when").text
+    assert first.startswith("2002-06-13T00:00:")
+    capsys.readouterr()
+    assert main(["process", str(data), "--no-progress"]) == 0
+    csv_out = tmp_path / "t.csv"
+    assert main(["export", str(data / "solution_proposed.csv"), "--format", "csv",
+                 "--out", str(csv_out)]) == 0
+    assert "UTC dates are in January 1980; give --gps-week" in capsys.readouterr().err
+    assert main(["export", str(data / "solution_proposed.csv"), "--format", "csv",
+                 "--out", str(csv_out), "--gps-week", "1170"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert ",2002-06-13T00:00:" in csv_out.read_text().splitlines()[1]

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from .argtypes import non_negative_seconds, output_file
+from .argtypes import non_negative_int, non_negative_seconds, output_file
 from .smooth import add_run_arguments, run_options
 
 HELP = "write a trajectory as csv, geojson, kml or sbet"
@@ -18,8 +19,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="FILE", required=True, type=output_file, help="file to write")
     parser.add_argument("--interval", type=non_negative_seconds, default=0.0, metavar="S",
                         help="keep one solution per S seconds (default 0: all)")
-    parser.add_argument("--gps-week", type=int, default=0, metavar="WEEK",
-                        help="GPS week for times given in seconds of the week (UTC in KML/CSV)")
+    parser.add_argument("--gps-week", type=non_negative_int, default=None, metavar="WEEK",
+                        help="GPS week of times given in seconds of the week (data sets and their "
+                             "CSVs), for the UTC dates in CSV, GeoJSON and KML (default: the data "
+                             "set's [source] gps_week; MCAP logs carry full GPS time)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,6 +34,24 @@ def run(args: argparse.Namespace) -> int:
     run_ = pp.run_forward(Path(args.input), run_options(args),
                           record_history=method is not SmootherMethod.FORWARD)
     solutions = decimate(pp.smooth(run_, method), args.interval)
-    count = write_trajectory(args.format, Path(args.out), solutions, week=args.gps_week)
+    week = _gps_week(args, run_, solutions)
+    count = write_trajectory(args.format, Path(args.out), solutions, week=week)
     print(f"{count} {method.value} solutions -> {args.out} ({args.format})")
+    return 0
+
+
+def _gps_week(args: argparse.Namespace, run_, solutions) -> int:
+    """--gps-week, else the data set's; 0 (dates in 1980) with a warning when the times are
+    seconds of the week and no week is known (SBET has no dates: no warning)."""
+    from ..outputs.gpstime import is_seconds_of_week
+
+    if args.gps_week is not None:
+        return args.gps_week
+    config = getattr(run_.dataset, "config", None)
+    if getattr(config, "gps_week", None) is not None:
+        return config.gps_week
+    if args.format != "sbet" and solutions and is_seconds_of_week(solutions[0].t):
+        print("surveynav export: warning: times are seconds of a GPS week that the input does not "
+              "name: UTC dates are in January 1980; give --gps-week WEEK (or [source] gps_week in "
+              "dataset.toml)", file=sys.stderr)
     return 0
