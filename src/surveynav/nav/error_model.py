@@ -7,9 +7,9 @@ equations are in docs/filter.md. State order: :mod:`surveynav.nav.states`.
 
 Error definitions (computed minus true unless said otherwise):
 
-* position: the computed n frame is the true one rotated by ``dtheta_p = (F J dr, 0)``,
-  ``mat_en_hat = mat_en (I + [dtheta_p x])``; ``F`` is the 2x2 curvature matrix of the n frame
-  (eq. (A) of docs/filter.md) and ``J = [[0, 1], [-1, 0]]``. The true frame's wander angle is the
+* position: the computed n frame is the true one rotated by ``dtheta_p = (J F_c dr, 0)``,
+  ``mat_en_hat = mat_en (I + [dtheta_p x])``; ``F_c`` is the 2x2 curvature matrix of the n frame
+  (docs/filter.md section 1) and ``J = [[0, 1], [-1, 0]]``. The true frame's wander angle is the
   one that makes the vertical component of ``dtheta_p`` zero.
 * ``dh = h - h_hat`` (error of the *down* coordinate, Kumagai's "Position Error z");
 * ``dv = v_hat - v`` (components, each in its own frame);

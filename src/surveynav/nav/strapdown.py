@@ -29,7 +29,8 @@ The second-order rotation term is not in Savage's algorithm; it is the next term
 (constant rate and specific force over the interval), kept because under angular vibration it
 rectifies into a bias larger than the sculling term itself (see tests/nav/test_strapdown.py).
 
-The transport rate in the wander frame is ``rho = [u_z x] F_c vel`` with the horizontal
+The transport rate in the wander frame is ``rho = J F_c v_h`` (``J = [[0, 1], [-1, 0]]``, i.e.
+``rho = (f12 vx + f22 vy, -(f11 vx + f12 vy), 0)``; docs/filter.md section 1) with the horizontal
 curvature matrix ``F_c`` built from the third row of ``mat_en`` without trigonometry and without a
 singularity at the poles (Savage's wander-azimuth formulation); Earth rate is
 ``omega_ie^n = OMEGA_IE * mat_en[2]``.
