@@ -79,3 +79,19 @@ def test_experiment_windows_past_the_drive_are_an_error(tmp_path):
 def test_a_bad_listen_endpoint_is_an_error_not_a_traceback():
     rc, err = _cli("listen", "--endpoint", "foo", "--timeout", "1")
     assert rc == 2 and "--endpoint" in err
+
+
+def test_simulate_over_an_old_data_set_leaves_no_stale_inputs(tmp_path):
+    """Switching the odometer kind removes the other kind's file (the loader would otherwise see
+    both); files that are not the data set's are kept and named in a warning."""
+    out = tmp_path / "set"
+    rc, _ = _cli("simulate", "--scenario", "short", "--out", out, "--duration", "65")
+    assert rc == 0 and (out / "wheel.txt").exists()
+    (out / "solution_proposed.csv").write_text("old\n")
+    rc, err = _cli("simulate", "--scenario", "short", "--out", out, "--duration", "65",
+                   "--odometer", "speed")
+    assert rc == 0 and (out / "odo.txt").exists() and not (out / "wheel.txt").exists()
+    assert "may belong to the one it replaced: solution_proposed.csv" in err
+    assert "ends before the vehicle moves" not in err
+    rc, err = _cli("simulate", "--scenario", "short", "--out", tmp_path / "still", "--duration", "30")
+    assert rc == 0 and "the drive ends before the vehicle moves" in err

@@ -26,6 +26,10 @@ def _savetxt(path: Path, data: np.ndarray, fmt: str) -> None:
             fh.write("\n")
 
 
+DATASET_FILES = (IMU_FILE, GNSS_FILE, STATUS_FILE, WHEEL_FILE, ODO_FILE, TRUTH_FILE, VMS_TRUTH_FILE,
+                 TOML_FILE)
+
+
 def write_dataset(drive: SimDrive, folder, odometer: OdometerFile = OdometerFile.COUNTS) -> None:
     """Write a simulated drive as a data set folder.
 
@@ -49,6 +53,8 @@ def write_dataset(drive: SimDrive, folder, odometer: OdometerFile = OdometerFile
         _savetxt(folder / WHEEL_FILE, w, "%.6f %d")
     else:
         _savetxt(folder / ODO_FILE, odometer_speeds(drive), "%.6f %.5f")
+    # a set written over an earlier one with the other odometer kind: its file would be stale
+    (folder / (ODO_FILE if odometer is OdometerFile.COUNTS else WHEEL_FILE)).unlink(missing_ok=True)
     tr = drive.truth
     week = np.full(tr.t.size, drive.scenario.start_gps_week)
     cols = np.column_stack([week, tr.t, tr.lat / DEG, tr.lon / DEG, tr.h, tr.vel_ned,

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 from .argtypes import non_negative_int, output_dir, positive_seconds
 
@@ -27,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..dataset import OdometerFile, write_dataset
+    from ..dataset_write import DATASET_FILES
     from ..errors import ConfigError
     from ..sim.drive import simulate
     from ..sim.scenario import load_scenario
@@ -38,7 +40,17 @@ def run(args: argparse.Namespace) -> int:
         scenario = dataclasses.replace(scenario, imu=dataclasses.replace(scenario.imu, rate_hz=args.imu_rate))
     print(f"simulating scenario {scenario.name!r} with seed {args.seed} ...", file=sys.stderr)
     drive = simulate(scenario, args.seed, duration_s=args.duration)
-    write_dataset(drive, args.out, OdometerFile(args.odometer))
+    out = Path(args.out)
+    others = sorted(p.name for p in out.iterdir() if p.name not in DATASET_FILES) if out.is_dir() else []
+    write_dataset(drive, out, OdometerFile(args.odometer))
+    static_s = drive.motion_start_t - drive.start_t
+    if drive.truth.t[-1] - drive.start_t <= static_s:
+        print(f"surveynav simulate: warning: the drive ends before the vehicle moves "
+              f"({static_s:.0f} s static at the start): `process` aligns on the static part and "
+              f"then has no drive to navigate; give a longer --duration", file=sys.stderr)
+    if others:  # e.g. the solutions of `process` on the data set this one replaces
+        print(f"surveynav simulate: warning: {out} also holds files that are not part of the new "
+              f"data set and may belong to the one it replaced: {', '.join(others)}", file=sys.stderr)
     span = drive.truth.t[-1] - drive.truth.t[0]
     print(f"wrote {args.out}: {span:.1f} s of drive ({drive.motion_start_t - drive.start_t:.1f} s static), "
           f"{len(drive.imu)} IMU samples at {scenario.imu.rate_hz:g} Hz, {len(drive.gnss)} GNSS fixes, "
