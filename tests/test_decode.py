@@ -152,3 +152,16 @@ def test_config_is_refused_where_it_means_nothing(tmp_path, capsys):
     capture.write_bytes(b"\0" * 10)
     assert cli.main(["decode", "kvh", str(capture), "--config", "map.toml"]) == 2
     assert "--config" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt", ["rtcm3", "ch10", "xsens", "nmea"])
+def test_a_capture_of_another_format_is_pointed_out(capsys, tmp_path, fmt):
+    """Random bytes decode to nothing: the summary says 0 records and stderr asks whether the
+    file is of that format at all (before: a silent 0)."""
+    noise = tmp_path / "noise.bin"
+    noise.write_bytes(bytes((i * 73 + 11) % 256 for i in range(4000)))
+    rc, lines, err = decode(capsys, fmt, noise)
+    assert rc == 0 and json.loads(lines[-1])["records"] == 0
+    assert f"no {fmt} record in the 4000 bytes of noise.bin" in err
+    rc, _, err = decode(capsys, "nmea", DATA / "nmea" / next(p.name for p in (DATA / "nmea").glob("*.nmea")))
+    assert "warning" not in err

@@ -61,6 +61,9 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
                     records += 1
         bad, nbytes = parser.stats.bad_frames, parser.stats.bytes
     _emit(out, {"type": "summary", "records": records, "bad_frames": bad, "bytes": nbytes})
+    if records == 0 and nbytes > 0:  # a capture of another format, or of nothing but noise
+        print(f"surveynav decode: warning: no {args.format} record in the {nbytes} bytes of "
+              f"{path.name} ({bad} bad frame(s)): is it a {args.format} capture?", file=sys.stderr)
     return 0
 
 
