@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .rawlog import RAW_ENCODING, check_mcap, decode_raw, read_messages
+from .rawlog import RAW_ENCODING, decode_raw, read_messages
 
 # A channel's gap is a silence longer than this many of its median message intervals.
 _GAP_PERIODS = 5.0
@@ -70,7 +70,7 @@ def _channel(times: list[int], t0: int, size: int, samples: list[int] | None,
 
 
 def summarize(path: str | Path, gap_s: float | None = None) -> dict:
-    path = check_mcap(path)
+    path = Path(path)  # read_messages names a file that is not an MCAP log
     times: dict[str, list[int]] = {}
     sizes: dict[str, int] = {}
     samples: dict[str, list[int]] = {}
