@@ -103,6 +103,31 @@ def test_gnss_velocity_jacobian():
     _check(H, _h_gnss_vel, nav)
 
 
+def test_vms_mean_jacobian_over_an_interval_in_a_turn():
+    """Encoder counts measure the mean wheel velocity over 0.2 s; in a 0.25 rad/s turn the start
+    state's attitude and velocity differ from the end's, and the mean's H is the same weighted
+    mean of their Jacobians (the error state taken as one over the interval)."""
+    end = _nav()
+    start = nav_state_from_geodetic(999.8, math.radians(34.98), math.radians(135.96), 150.0,
+                                    (8.9, -4.7, 0.2), 0.06, -0.02, math.radians(130.0 - 2.9),
+                                    wander=0.8)
+    w_end = 0.4
+    u_start = np.asarray(ms.wheel_velocity_b(start, RATE, LEVER_VMS))
+
+    def h_mean(nav, x):  # nav is `end`; the same error x applied to the start state
+        t_end, eps, rate = _true(nav, x)
+        t_start, _, _ = _true(start, x)
+        u = (w_end * np.asarray(ms.wheel_velocity_b(t_end, rate, LEVER_VMS))
+             + (1 - w_end) * np.asarray(ms.wheel_velocity_b(t_start, rate, LEVER_VMS)))
+        u = ms.mat_wb(eps[0], eps[2]) @ u
+        return np.array([(1.0 + eps[1]) * u[0], u[1], u[2]])
+
+    y, H, _ = ms.vms(end, 10.0, EPS, RATE, LEVER_VMS, 0.05, 0.1, u_b_start=u_start, w_end=w_end,
+                     nav_start=(list(start._c), tuple(start._v)))
+    _check(H, h_mean, end)
+    assert np.allclose(10.0 - y[0], h_mean(end, np.zeros(N_STATES))[0])
+
+
 @pytest.mark.parametrize("mean", [False, True])
 def test_vms_jacobian(mean):
     nav = _nav()

@@ -104,7 +104,8 @@ class Engine(EngineUpdates):
         self.imu_gaps = 0  # IMU intervals longer than IMU_GAP_FACTOR nominal: samples were lost
         self.imu_restarts = 0  # gaps longer than IMU_BRIDGE_MAX_S: the filter started again
         self._reset_accumulators()
-        self._u_b_last: tuple[float, np.ndarray] | None = None
+        # (t, wheel velocity in b, C_nb floats, v_n) at the start of the current VMS interval
+        self._u_b_last: tuple[float, tuple, list, tuple] | None = None
         self._last_zupt_t = -math.inf
         self._last_gnss_t = -math.inf
         self._moved = False
@@ -308,7 +309,9 @@ class Engine(EngineUpdates):
         if dx is not None:
             self._feedback(dx)
         if vms:  # the start of the next VMS interval
-            self._u_b_last = (t, ms.wheel_velocity_b(self.nav, self._rate, self.config.vms_lever_arm_b))
+            nav = self.nav
+            self._u_b_last = (t, ms.wheel_velocity_b(nav, self._rate, self.config.vms_lever_arm_b),
+                              list(nav._c), tuple(nav._v))
         if self.history is not None:
             self.history.append(FilterStep(
                 t, t_prev, phi, qd, p_prior, self._filter.P.copy(),

@@ -148,17 +148,18 @@ class EngineUpdates:
     def _vms_block(self, o, t: float) -> Block | None:
         """VMS block; the mean over (t0, t] interpolates the wheel velocity linearly in time."""
         cfg = self.config
-        u_start = None
+        u_start = start = None
         w_end = 1.0
         if o.mean:
             last = self._u_b_last
             if last is None or abs(last[0] - o.t0) > 0.05 or t <= last[0]:
                 return None  # no start value to average with (first interval, gap or reset)
-            ts, u_start = last
+            ts, u_start, c_start, v_start = last
+            start = (c_start, v_start)
             w_end = (0.5 * (o.t0 + o.t) - ts) / (t - ts)
         eps = self._sensors[0:3]
         y, H, R = ms.vms(self.nav, o.speed, eps, self._rate, cfg.vms_lever_arm_b, cfg.vms_sigma_m_s,
-                         cfg.vms_nhc_sigma_m_s, u_b_start=u_start, w_end=w_end)
+                         cfg.vms_nhc_sigma_m_s, u_b_start=u_start, w_end=w_end, nav_start=start)
         return Block(y, H, R, "vms")
 
     def _is_still(self, t: float) -> bool:

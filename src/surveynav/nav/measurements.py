@@ -111,7 +111,7 @@ def wheel_velocity_b(nav, rate_b, lever_b) -> tuple[float, float, float]:
 
 
 def vms(nav, speed: float, eps, rate_b, lever_b, sigma_fwd: float, sigma_nhc: float,
-        u_b_start=None, w_end: float = 0.5):
+        u_b_start=None, w_end: float = 0.5, nav_start=None):
     """VMS forward speed and the two non-holonomic zeros (Kumagai 2002 eqs. (11)-(17), re-derived).
 
     The wheel measures ``(1 + eps_s) u_x`` along its own axis and nothing across it:
@@ -128,6 +128,10 @@ def vms(nav, speed: float, eps, rate_b, lever_b, sigma_fwd: float, sigma_nhc: fl
         measurement uses ``w_end u_end + (1 - w_end) u_start``, the mean over the interval of the
         linear interpolation (0.5 when the end points are the interval's; the count difference
         measures the mean speed; the linear model errs by ~ jerk dt^2 / 12, ~1 mm/s).
+    nav_start : ``(mat_nb floats row-major, vel_n)`` of the nav state at the interval's start,
+        with ``u_b_start``: the velocity and attitude columns of H are then the same weighted
+        mean of the start's and the end's (the error state taken as one over the interval, 0.2 s;
+        the start's attitude differs by up to 3 deg in a sharp turn). Without it, the end's.
 
     Returns
     -------
@@ -150,19 +154,27 @@ def vms(nav, speed: float, eps, rate_b, lever_b, sigma_fwd: float, sigma_nhc: fl
     da = ((-cp * sa, cp * ca, 0.0), (-ca, -sa, 0.0), (-sp * sa, sp * ca, 0.0))  # d mat_wb / d eps_a
     dp = ((-sp * ca, -sp * sa, -cp), (0.0, 0.0, 0.0), (cp * ca, cp * sa, -sp))  # d mat_wb / d eps_p
     k = 1.0 + eps_s
+    ends = [(1.0, c, (vx, vy, vz))]  # (weight, C_nb floats, v) of the states u is the mean of
+    if u_b_start is not None and nav_start is not None:
+        ends = [(w_end, c, (vx, vy, vz)), (1.0 - w_end, nav_start[0], tuple(nav_start[1]))]
     rows = []
     uw = []
     for i in range(3):
         w = wb[i]
         uw.append(w[0] * ub[0] + w[1] * ub[1] + w[2] * ub[2])
         # row of M = C_wb C_bn (w <- n); dv -> -M, dtheta -> M [v x] (row-wise m x v), d -> w x l
-        m0 = w[0] * c[0] + w[1] * c[1] + w[2] * c[2]
-        m1 = w[0] * c[3] + w[1] * c[4] + w[2] * c[5]
-        m2 = w[0] * c[6] + w[1] * c[7] + w[2] * c[8]
+        nav_cols = [0.0] * 6
+        for f, cc, (ex, ey, ez) in ends:
+            m0 = w[0] * cc[0] + w[1] * cc[1] + w[2] * cc[2]
+            m1 = w[0] * cc[3] + w[1] * cc[4] + w[2] * cc[5]
+            m2 = w[0] * cc[6] + w[1] * cc[7] + w[2] * cc[8]
+            for j, q in enumerate((-m0, -m1, -m2, m1 * ez - m2 * ey, m2 * ex - m0 * ez,
+                                   m0 * ey - m1 * ex)):
+                nav_cols[j] += f * q
         g = k if i == 0 else 1.0
         a, p = da[i], dp[i]
         rows.append([g * q for q in (
-            -m0, -m1, -m2, m1 * vz - m2 * vy, m2 * vx - m0 * vz, m0 * vy - m1 * vx,
+            *nav_cols,
             a[0] * ub[0] + a[1] * ub[1] + a[2] * ub[2], 0.0, p[0] * ub[0] + p[1] * ub[1] + p[2] * ub[2],
             w[1] * lz - w[2] * ly, w[2] * lx - w[0] * lz, w[0] * ly - w[1] * lx)])
     rows[0][7] = uw[0]  # d h_0 / d eps_s
