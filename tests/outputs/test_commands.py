@@ -130,3 +130,21 @@ def test_export_dates_come_from_the_data_sets_week(tmp_path, capsys):
                  "--out", str(csv_out), "--gps-week", "1170"]) == 0
     assert "warning" not in capsys.readouterr().err
     assert ",2002-06-13T00:00:" in csv_out.read_text().splitlines()[1]
+
+
+def test_sbet_from_a_csv_without_body_rates_says_so(tmp_path, capsys):
+    """A `process` CSV has no specific force, rates or wander angle: the SBET gets 0 there, and
+    export says where to take them from; an exported CSV (which has them) gets no warning."""
+    from dataclasses import replace
+
+    plain = tmp_path / "plain.csv"
+    write_solutions_csv(plain, [replace(make_solution(T0 + 0.1 * k), accel_body=(0.0, 0.0, 0.0),
+                                        rate_body=(0.0, 0.0, 0.0), wander_angle=0.0)
+                                for k in range(20)])
+    assert main(["export", str(plain), "--format", "sbet", "--out", str(tmp_path / "p.sbet")]) == 0
+    assert "the SBET has 0 there" in capsys.readouterr().err
+    full = tmp_path / "full.csv"
+    from surveynav.outputs.traj_csv import write_trajectory_csv
+    write_trajectory_csv(full, [make_solution(T0 + 0.1 * k) for k in range(20)], week=2400)
+    assert main(["export", str(full), "--format", "sbet", "--out", str(tmp_path / "f.sbet")]) == 0
+    assert "the SBET has 0 there" not in capsys.readouterr().err

@@ -35,6 +35,12 @@ def run(args: argparse.Namespace) -> int:
                           record_history=method is not SmootherMethod.FORWARD)
     solutions = decimate(pp.smooth(run_, method), args.interval)
     week = _gps_week(args, run_, solutions)
+    if args.format == "sbet" and solutions and all(s.accel_body == (0.0, 0.0, 0.0) for s in solutions):
+        # a `process` CSV has no specific force (gravity alone is ~9.8 m/s^2): the CSV lacks them
+        print("surveynav export: warning: the input carries no body accelerations, rates or "
+              "wander angle (a `process` solution CSV): the SBET has 0 there; export from the "
+              "data set or log, or from an `export --format csv` file, to have them",
+              file=sys.stderr)
     count = write_trajectory(args.format, Path(args.out), solutions, week=week)
     print(f"{count} {method.value} solutions -> {args.out} ({args.format})")
     return 0
