@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import BinaryIO, Callable, Iterator
 
 from mcap.exceptions import McapError
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import MCAP0_MAGIC, CompressionType, IndexType, Writer
 
 from ..errors import DatasetError
 
@@ -313,11 +313,8 @@ _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish tim
 _OP_CHANNEL, _OP_MESSAGE = 0x04, 0x05
 
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
 class _DamagedChunk(Exception):
-    """A chunk's compressed bytes do not decompress."""
+    """A chunk's bytes do not decompress, or not to the records its CRC was taken of."""
 
 
 # what a chunk whose bytes were damaged raises while it is taken apart
@@ -332,10 +329,10 @@ def check_mcap(path: str | Path) -> Path:
     if p.is_dir():
         raise DatasetError(f"{p}: is a folder, not an MCAP log")
     with open(p, "rb") as fh:
-        head = fh.read(len(MCAP_MAGIC))
+        head = fh.read(len(MCAP0_MAGIC))
     if not head:
         raise DatasetError(f"{p}: empty file, not an MCAP log")
-    if head != MCAP_MAGIC:
+    if head != MCAP0_MAGIC:
         raise DatasetError(f"{p}: not an MCAP log (it does not start with the MCAP magic bytes)")
     return p
 
