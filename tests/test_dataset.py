@@ -68,6 +68,17 @@ def test_unknown_key_is_named(folder):
     assert "odometer.sigma_ms" in str(exc.value) and "dataset.toml" in str(exc.value)
 
 
+@pytest.mark.parametrize("text", ["", "# t dtheta_x dtheta_y dtheta_z dvel_x dvel_y dvel_z\n"])
+def test_an_empty_imu_file_is_one_error_line_without_numpys_warning(folder, text):
+    import warnings
+
+    (folder / "imu.txt").write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "input contained no data" would raise here
+        with pytest.raises(DatasetError, match=r"imu\.txt: fewer than 2 IMU samples"):
+            load_dataset(folder)
+
+
 def test_bad_table_and_bad_value(folder):
     (folder / "gnss.txt").write_text("1 2 3\n")
     with pytest.raises(DatasetError, match=r"gnss\.txt: 3 columns"):

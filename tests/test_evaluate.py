@@ -99,3 +99,41 @@ def test_sparse_truth_in_a_curve_is_interpolated_with_velocity():
     assert err.max() < 0.005
     la, lo, h = truth_at(fine, t[5:7])
     assert la == pytest.approx(lat[5:7], abs=1e-15) and h == pytest.approx([H0, H0])
+
+
+def _moded(modes, t0=100.0, dt=0.5):
+    """Solutions at t0, t0 + dt, ... in the given modes (only .t and .mode matter here)."""
+    from types import SimpleNamespace
+
+    return [SimpleNamespace(t=t0 + i * dt, mode=m) for i, m in enumerate(modes)]
+
+
+def test_unaided_spans_from_the_modes_whatever_the_cause():
+    from surveynav.evaluate import unaided_spans
+
+    A, D, V, I = NavMode.ALIGNING, NavMode.DGPS_INS, NavMode.INS_VMS, NavMode.INS_ONLY
+    sols = _moded([A, A, V, D, D, V, V, I, D, V])  # t = 100.0, 100.5, ...
+    spans = unaided_spans(sols, t0=90.0)
+    assert spans == [
+        {"start_s": 11.0, "end_s": 11.5, "duration_s": 0.5, "modes": ["INS_VMS"]},  # before the 1st fix
+        {"start_s": 12.5, "end_s": 14.0, "duration_s": 1.5, "modes": ["INS_ONLY", "INS_VMS"]},
+        {"start_s": 14.5, "end_s": 14.5, "duration_s": 0.0, "modes": ["INS_VMS"]},  # open at the end
+    ]
+    assert unaided_spans(_moded([A, D, D]), 0.0) == [] and unaided_spans([], 0.0) == []
+
+
+def test_window_warnings_name_windows_outside_the_navigation():
+    from surveynav.evaluate import window_warnings
+
+    A, D = NavMode.ALIGNING, NavMode.DGPS_INS
+    sols = _moded([A] * 20 + [D] * 81, t0=0.0, dt=1.0)  # navigating from 20 s to 100 s
+    assert window_warnings([(30.0, 60.0), (20.0, 100.0)], sols, 0.0) == []
+    before, cut_start, cut_end, after, both = window_warnings(
+        [(0.0, 10.0), (10.0, 40.0), (90.0, 120.0), (101.0, 130.0), (5.0, 200.0)], sols, 0.0)
+    assert before.startswith("window 0:10 s ends before the navigation starts (at 20.0 s")
+    assert cut_start.startswith("window 10:40 s starts before the navigation does (at 20.0 s")
+    assert cut_end.startswith("window 90:120 s ends after the last solution (at 100.0 s)")
+    assert after.startswith("window 101:130 s starts after the last solution (at 100.0 s")
+    assert "starts before" in both and "ends after" in both
+    assert window_warnings([(0.0, 1.0)], _moded([A, A]), 0.0) == [
+        "window 0:1 s: there is no navigating solution at all"]

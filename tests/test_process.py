@@ -117,3 +117,74 @@ def test_speed_odometer_at_200_hz(tmp_path):
     report = json.loads(js.read_text())
     assert report["imu_samples"] == 24000
     assert report["horizontal_rms_m"] < 3.0 and report["outages"][0]["max_horizontal_error_m"] < 5.0
+
+
+def test_a_gap_in_the_data_is_listed_and_windows_outside_are_warned(dataset, tmp_path, capsys):
+    """Fixes missing from gnss.txt (no window asked for) show as a span not DGPS-aided, in the
+    JSON, the printed table and the report; a window outside the navigation is warned of."""
+    import shutil
+
+    from surveynav.dataset import load_dataset
+
+    gap = tmp_path / "gap"
+    shutil.copytree(dataset, gap)
+    t0 = load_dataset(gap).imu[0].t
+    for name in ("gnss.txt", "gnss_status.txt"):
+        lines = (gap / name).read_text().splitlines()
+        (gap / name).write_text("\n".join(
+            ln for ln in lines if ln.startswith("#") or not 70.0 <= float(ln.split()[0]) - t0 < 81.0)
+            + "\n")
+    js = tmp_path / "g.json"
+    assert cli.main(["process", str(gap), "--json", str(js), "--no-progress",
+                     "--gnss-outages", "0:5,140:400"]) == 0
+    cap = capsys.readouterr()
+    assert "window 0:5 s ends before the navigation starts" in cap.err
+    assert "window 140:400 s ends after the last solution" in cap.err
+    spans = json.loads(js.read_text())["unaided_spans"]
+    in_gap = [sp for sp in spans if 69.0 < sp["start_s"] < 81.0]
+    assert len(in_gap) == 1, spans
+    # the filter leaves DGPS/INS once gnss_timeout_s has passed without a fix, and is back with
+    # the first fix after the gap (81 s, its NMEA latency aside)
+    assert 71.0 < in_gap[0]["start_s"] < 74.0 and 80.5 < in_gap[0]["end_s"] < 82.0
+    assert in_gap[0]["modes"] == ["INS_VMS"]
+    assert any(sp["start_s"] >= 140.0 for sp in spans)  # the requested window, too
+    # and the scenario's own GNSS outage (100-110 s) and degraded DGPS (120-125 s)
+    assert any(100.0 < sp["start_s"] < 104.0 for sp in spans)
+    assert any(120.0 < sp["start_s"] < 124.0 for sp in spans)
+    row = next(ln for ln in cap.out.splitlines() if ln.startswith("not DGPS-aided"))
+    assert f"{len(spans)} span(s)" in row and "longest" in row
+    # without the removed fixes the data set has no span there
+    assert cli.main(["process", str(dataset), "--json", str(js), "--no-progress",
+                     "--out", str(tmp_path / "s.csv")]) == 0
+    assert not [sp for sp in json.loads(js.read_text())["unaided_spans"] if 69.0 < sp["start_s"] < 81.0]
+    # the report counts the gap although no window was asked for
+    assert cli.main(["report", str(gap), "--out", str(tmp_path / "rep"), "--no-progress"]) == 0
+    page = (tmp_path / "rep" / "summary.html").read_text()
+    assert "<th>spans not DGPS-aided</th><td>" in page and "GNSS outages" not in page
+
+
+def test_no_solution_says_why_from_the_data(dataset, tmp_path, capsys):
+    """A run without a solution names the alignment's missing need: fixes, time, or rest."""
+    import shutil
+
+    nofix = tmp_path / "nofix"
+    shutil.copytree(dataset, nofix)
+    (nofix / "gnss.txt").write_text("")
+    assert cli.main(["process", str(nofix), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "no solution: no GNSS fix in the IMU data's span" in err and "do not cover" not in err
+    # every fix dropped by the windows asked for: the same, and said so
+    assert cli.main(["process", str(dataset), "--no-progress", "--out", str(tmp_path / "s.csv"),
+                     "--gnss-outages", "0:200"]) == 0
+    assert "no GNSS fix in the IMU data's span" in capsys.readouterr().err
+    short = tmp_path / "short"
+    assert cli.main(["simulate", "--scenario", "short", "--duration", "20", "--out", str(short)]) == 0
+    capsys.readouterr()
+    assert cli.main(["process", str(short), "--no-progress"]) == 0
+    assert "do not cover the alignment" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text", ["nan:5", "1:inf", "5:nan"])
+def test_windows_must_be_finite(dataset, text, capsys):
+    assert cli.main(["process", str(dataset), "--gnss-outages", text]) == 2
+    assert "finite" in capsys.readouterr().err

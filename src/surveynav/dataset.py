@@ -44,6 +44,7 @@ import enum
 import logging
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -219,7 +220,10 @@ def read_table(path: Path, columns: tuple[int, ...], dtype=float) -> np.ndarray:
     if not path.exists():
         raise DatasetError(f"{path}: file not found")
     try:
-        data = np.loadtxt(path, dtype=dtype, comments="#", ndmin=2)
+        with warnings.catch_warnings():  # an empty table is the caller's to judge ("fewer than 2 ...")
+            warnings.filterwarnings("ignore", message="loadtxt: input contained no data",
+                                    category=UserWarning)
+            data = np.loadtxt(path, dtype=dtype, comments="#", ndmin=2)
     except ValueError as exc:
         raise DatasetError(f"{path}: not a numeric table: {exc}") from None
     if data.shape[0] and data.shape[1] not in columns:

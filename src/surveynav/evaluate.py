@@ -27,6 +27,11 @@ the first truth epoch with a speed above :data:`MOVING_SPEED_M_S`). Figures:
 ``outage_max_drift_m``  rms over the windows of the smaller of the two per window (per window:
                       ``drift_m``, the growth alone where the chord has no anchor); None without
                       windows.
+``unaided_spans``     the spans the solution was not DGPS-aided after the alignment, whatever the
+                      cause (a gap in the data, fixes the gates or the quality check refused, or a
+                      requested window), from the solutions' own modes: ``start_s`` (s from the
+                      first IMU sample, its first epoch in a non-DGPS mode), ``end_s`` (the next
+                      DGPS-aided epoch, or the last solution), ``duration_s`` and ``modes``.
 
 Why three drift figures (docs/outputs.md, "Outage drift"): the DGPS error is time-correlated and
 neither filter models it, so the solution's error at either end of an outage is the DGPS error
@@ -47,7 +52,7 @@ import numpy as np
 from .sim.drive import Truth
 from .sim.trajectory import radii_np
 from .solution_io import SolutionArrays, to_arrays
-from .types import Solution
+from .types import NavMode, Solution
 
 MOVING_SPEED_M_S = 0.5  # a vehicle moving slower than this is taken as standing
 # After an outage the forward filter's position needs a few DGPS fixes to come back (its P grew,
@@ -183,10 +188,61 @@ def run_figures(result, solutions: list[Solution], truth: Truth | None, *,
     modes = [sol.mode.value for sol in solutions]
     out["mode_fraction"] = ({m: modes.count(m) / len(modes) for m in sorted(set(modes))}
                             if modes else {})
+    out["unaided_spans"] = unaided_spans(solutions, t0)
     st = result.stats if result is not None else None
     out["innovations"] = ({"gnss_accepted": st.gnss_accepted, "gnss_rejected": st.gnss_rejected,
                            "vms_accepted": st.vms_accepted, "vms_rejected": st.vms_rejected}
                           if st is not None else None)
+    return out
+
+
+def unaided_spans(solutions, t0: float) -> list[dict]:
+    """Spans of ``solutions`` (anything with ``.t`` GPS s and ``.mode``) in a mode other than
+    DGPS/INS once aligned: [{start_s, end_s, duration_s, modes}], times in s from ``t0``."""
+    spans: list[dict] = []
+    open_: dict | None = None
+    for sol in solutions:
+        mode = sol.mode
+        if mode is NavMode.ALIGNING:
+            continue
+        if mode is NavMode.DGPS_INS:
+            if open_ is not None:
+                open_["end_s"] = sol.t - t0
+                spans.append(open_)
+                open_ = None
+            continue
+        if open_ is None:
+            open_ = {"start_s": sol.t - t0, "end_s": None, "modes": set()}
+        open_["modes"].add(mode.value)
+        open_["end_s"] = sol.t - t0
+    if open_ is not None:
+        spans.append(open_)
+    return [{"start_s": sp["start_s"], "end_s": sp["end_s"],
+             "duration_s": sp["end_s"] - sp["start_s"], "modes": sorted(sp["modes"])}
+            for sp in spans]
+
+
+def window_warnings(windows, solutions, t0: float) -> list[str]:
+    """What is wrong with requested windows ((start, end) s from ``t0``) against the navigating
+    (not ALIGNING) span of ``solutions``: one message per window not wholly inside it."""
+    nav = [sol.t - t0 for sol in solutions if sol.mode is not NavMode.ALIGNING]
+    out = []
+    for a, b in windows:
+        name = f"window {a:g}:{b:g} s"
+        if not nav:
+            out.append(f"{name}: there is no navigating solution at all")
+        elif b <= nav[0]:
+            out.append(f"{name} ends before the navigation starts (at {nav[0]:.1f} s from the "
+                       f"first IMU sample, after the alignment): it has no figures")
+        elif a > nav[-1]:
+            out.append(f"{name} starts after the last solution (at {nav[-1]:.1f} s from the "
+                       f"first IMU sample): it has no figures")
+        else:
+            cut = ([f"starts before the navigation does (at {nav[0]:.1f} s, after the "
+                    f"alignment)"] if a < nav[0] else []) + (
+                [f"ends after the last solution (at {nav[-1]:.1f} s)"] if b > nav[-1] else [])
+            if cut:
+                out.append(f"{name} {' and '.join(cut)}: its figures cover the part inside")
     return out
 
 

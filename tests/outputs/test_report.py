@@ -50,7 +50,32 @@ def test_report_files(tmp_path):
         assert f.stat().st_size > 5000
     assert (tmp_path / "track.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     page = (tmp_path / "summary.html").read_text()
-    assert page.count("data:image/png;base64,") == 3 and "horizontal_rms_m" in page
+    assert page.count("data:image/png;base64,") == 3
+    assert "<th>horizontal rms, moving (m)</th><td>0.900</td>" in page
+
+
+def test_summary_rows_label_every_figure_once():
+    """The `process` JSON's figures appear under labels with units, each once, the solutions
+    counted once; the spans not DGPS-aided come from the modes, the windows asked for apart."""
+    from surveynav.outputs.report import series, summary_rows
+
+    sols, truth, _ = loop()
+    metrics = {"solutions": len(sols), "imu_samples": 60000, "duration_s": 600.0,
+               "motion_start_t": 345612.5, "horizontal_rms_m": 0.9, "cep50_m": None,
+               "wall_s": 1.5, "realtime_factor": 400.0, "outages": [], "mode_fraction": {}}
+    inp = ReportInput(sols, truth=truth, outages=[(T0 + 200, T0 + 320)], metrics=metrics)
+    rows = dict(summary_rows(inp, series(inp)))
+    assert len(rows) == len(summary_rows(inp, series(inp)))  # no label twice
+    assert rows["solutions"] == str(len(sols))
+    assert rows["IMU record (s)"] == "600.0" and rows["solutions span (s)"] == "599.5"
+    assert rows["vehicle starts moving (GPS s)"] == "345612.500"
+    assert rows["real-time factor (x)"] == "400" and "CEP50, moving (m)" not in rows  # None
+    assert rows["spans not DGPS-aided"] == "1" and rows["longest span not DGPS-aided (s)"] == "120.0"
+    assert rows["requested outage / INS/VMS windows"] == "1"
+    assert not any("_" in label for label in rows)  # no raw JSON key
+    # a span in the data that no window asked for is counted all the same
+    rows = dict(summary_rows(replace(inp, outages=()), series(inp)))
+    assert rows["spans not DGPS-aided"] == "1" and "requested outage / INS/VMS windows" not in rows
 
 
 def test_report_without_truth(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -27,10 +28,21 @@ def parse_windows(text: str | None, option: str = "--gnss-outages") -> tuple[tup
             a, b = (float(x) for x in part.split(":"))
         except ValueError:
             raise ConfigError(option, option, part, "expected START:END in seconds") from None
+        if not (math.isfinite(a) and math.isfinite(b)) or a < 0.0:
+            raise ConfigError(option, option, part,
+                              "START and END must be finite seconds from the first IMU sample, START >= 0")
         if b <= a:
             raise ConfigError(option, option, part, "END must be after START")
         out.append((a, b))
     return tuple(out)
+
+
+def warn_windows(command: str, windows, solutions, t0: float) -> None:
+    """Say on stderr which requested windows fall (partly) outside the navigation."""
+    from ..evaluate import window_warnings
+
+    for message in window_warnings(windows, solutions, t0):
+        print(f"surveynav {command}: warning: {message}", file=sys.stderr)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(out)  # before the run: a read-only data set folder fails now, not after it
     result = run_engine(ds, strategy, gnss_outages=outages, use_odometer=not args.no_odometer,
                         progress=args.progress)
+    warn_windows("process", outages, result.solutions, result.t0)
     write_solutions_csv(out, result.solutions)
     wall = time.perf_counter() - began
     report = {"dataset": str(path), "strategy": strategy.value, "odometer": not args.no_odometer,
@@ -95,11 +108,30 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     if not result.solutions:
-        where = "dataset.toml [init] static_s" if path.is_dir() else "the recorded run's alignment"
-        print(f"surveynav process: warning: no solution: {result.duration_s:.1f} s of IMU data do not cover "
-              f"the alignment ({ds.config.static_s:g} s, {where})", file=sys.stderr)
+        print(f"surveynav process: warning: no solution: {no_solution_reason(ds, result, outages, path)}",
+              file=sys.stderr)
     print(summary(report))
     return 0
+
+
+def no_solution_reason(ds, result, outages, path: Path) -> str:
+    """Why a run gave no solution, from the data: the alignment's three needs, in turn."""
+    where = "dataset.toml [init] static_s" if path.is_dir() else "the recorded run's alignment"
+    if ds.config.initial is not None:
+        return (f"the IMU data end before the given initial state's time "
+                f"({ds.config.initial.t:.3f} s, dataset.toml [init] t)")
+    if result.duration_s < ds.config.static_s:
+        return (f"{result.duration_s:.1f} s of IMU data do not cover the alignment "
+                f"({ds.config.static_s:g} s, {where})")
+    t0, t1 = result.t0, result.t0 + result.duration_s
+    fixes = [f for f in ds.gnss if t0 <= f.t <= t1
+             and not any(a <= f.t - t0 < b for a, b in outages)]
+    if not fixes:
+        return (f"no GNSS fix in the IMU data's span ({t0:.3f}-{t1:.3f} GPS s"
+                f"{', after the --gnss-outages' if outages else ''}): the alignment takes its "
+                f"position from one")
+    return (f"no span of {ds.config.static_s:g} s at rest ({where}): the wheel turned or the "
+            f"specific force was not 1 g throughout, so the static alignment never finished")
 
 
 def _fmt(v, unit: str) -> str:
@@ -120,6 +152,10 @@ def summary(r: dict) -> str:
     if r["outages"]:
         rows.append(("outage max rms", _fmt(r["outage_max_horizontal_rms_m"], "m")))
         rows.append(("outage drift rms", _fmt(r.get("outage_max_drift_m"), "m")))
+    spans = r.get("unaided_spans") or []
+    rows.append(("not DGPS-aided", f"{len(spans)} span(s)" + (
+        f", longest {max(sp['duration_s'] for sp in spans):.1f} s, "
+        f"{sum(sp['duration_s'] for sp in spans):.1f} s in all" if spans else "")))
     rows.append(("solution", r["solution_csv"]))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from .argtypes import output_dir
+from .process import warn_windows
 from .smooth import add_run_arguments, run_options
 
 HELP = "plots and a one-page summary of a run"
@@ -26,6 +27,8 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.input)
     opts = run_options(args)
     run_ = pp.run_forward(path, opts, record_history=method is not SmootherMethod.FORWARD)
+    if run_.dataset is not None:  # a solution CSV is drawn as it is (its windows are the user's)
+        warn_windows("report", run_.windows, run_.forward, run_.t0)
     solutions = pp.smooth(run_, method)
     truth = run_.dataset.truth if run_.dataset is not None else None
     if truth is None and args.truth:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .argtypes import check_output_file, output_file
-from .process import parse_windows
+from .process import parse_windows, warn_windows
 
 HELP = "forward/backward/RTS smoothing of a whole record"
 
@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     run_ = pp.run_forward(path, run_options(args), record_history=True)
     if run_.dataset is None:
         raise ConfigError("INPUT", "INPUT", str(path), "smooth needs a data set folder or an MCAP log")
+    warn_windows("smooth", run_.windows, run_.forward, run_.t0)
     smoothed = pp.smooth(run_, method)
     write_solutions_csv(out, smoothed)
     # the keys of `process` (dataset, strategy, odometer, solution_csv, then the figures), plus

@@ -4,7 +4,8 @@ Figures (matplotlib, Agg backend, PNG):
 
 * ``track.png``     the track in metres east/north of its start, coloured by navigation mode;
 * ``error.png``     horizontal error against truth (or the filter's 1-sigma when there is no truth)
-                    against time, DGPS outages and forced INS/VMS windows shaded;
+                    against time, the spans not DGPS-aided shaded (from the modes, whatever
+                    the cause) and the requested outage and INS/VMS windows hatched;
 * ``sensors.png``   estimated VMS scale factor and boresight, accelerometer and gyro biases
                     against time (with the simulator's true VMS errors when known);
 * ``summary.html``  one page: the figures (embedded) and a table of the run's numbers.
@@ -131,20 +132,25 @@ def _time_label(s: Series) -> str:
     return f"time since GPS {s.t0:.1f} s (s)"
 
 
-def _shade(ax, s: Series, outages) -> None:
-    """Shade the windows (GPS s) at their place on the axis (s since ``s.t0``)."""
+def _shade(ax, s: Series, outages, unaided=()) -> None:
+    """Shade where DGPS was not used (``unaided``: (start, end) GPS s, from the modes) and
+    outline the requested windows (``outages``, GPS s), at their place on the axis."""
+    for i, (a, b) in enumerate(unaided):
+        ax.axvspan(a - s.t0, b - s.t0, color="#E69F00", alpha=0.18, lw=0,
+                   label="not DGPS-aided (navigation mode)" if i == 0 else None)
     for i, (a, b) in enumerate(outages):
-        ax.axvspan(a - s.t0, b - s.t0, color="#E69F00", alpha=0.18,
-                   label="DGPS not used (outage or INS/VMS window)" if i == 0 else None)
+        ax.axvspan(a - s.t0, b - s.t0, fill=False, hatch="//", edgecolor="#E69F00", lw=0.8,
+                   label="requested outage or INS/VMS window" if i == 0 else None)
 
 
 def plot_error(s: Series, outages, path: Path, title: str, label: str = "solution",
-               forward: Series | None = None):
-    """Draw and save the error figure; returns the (closed) matplotlib Figure."""
+               forward: Series | None = None, unaided=()):
+    """Draw and save the error figure; returns the (closed) matplotlib Figure. ``outages``:
+    the requested windows, ``unaided``: the spans not DGPS-aided (both (start, end) GPS s)."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4.2))
-    _shade(ax, s, outages)
+    _shade(ax, s, outages, unaided)
     if s.h_error is not None:
         if forward is not None and forward.h_error is not None:
             ax.plot(forward.t + forward.t0 - s.t0, forward.h_error, color="#D55E00", lw=1.0,
@@ -226,25 +232,58 @@ def plot_sensors(s: Series, vms_truth, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+# The `process` / `smooth` JSON keys shown on the summary page: label with unit, format
+METRIC_ROWS = {
+    "imu_samples": ("IMU samples", "{:d}"),
+    "duration_s": ("IMU record (s)", "{:.1f}"),
+    "motion_start_t": ("vehicle starts moving (GPS s)", "{:.3f}"),
+    "evaluated_epochs": ("epochs evaluated against truth", "{:d}"),
+    "horizontal_rms_m": ("horizontal rms, moving (m)", "{:.3f}"),
+    "vertical_rms_m": ("vertical rms, moving (m)", "{:.3f}"),
+    "cep50_m": ("CEP50, moving (m)", "{:.3f}"),
+    "outage_max_horizontal_rms_m": ("windows: rms of max horizontal error (m)", "{:.3f}"),
+    "outage_max_error_growth_m": ("windows: error growth rms (m)", "{:.3f}"),
+    "outage_max_chord_departure_m": ("windows: chord departure rms (m)", "{:.3f}"),
+    "outage_max_drift_m": ("windows: drift rms (m)", "{:.3f}"),
+    "wall_s": ("processing time (s)", "{:.2f}"),
+    "engine_s": ("of it in the engine (s)", "{:.2f}"),
+    "realtime_factor": ("real-time factor (x)", "{:.0f}"),
+}
+
+
+def unaided_windows(inp: ReportInput) -> list[tuple[float, float]]:
+    """(start, end) GPS s of the spans the solutions were not DGPS-aided (evaluate.unaided_spans)."""
+    from ..evaluate import unaided_spans
+
+    return [(sp["start_s"], sp["end_s"]) for sp in unaided_spans(inp.solutions, 0.0)]
+
+
 def summary_rows(inp: ReportInput, s: Series) -> list[tuple[str, str]]:
     """The table of the summary page: (quantity with unit, value)."""
     sols = inp.solutions
-    duration = sols[-1].t - sols[0].t
-    rows = [("solutions", f"{len(sols)}"), ("duration (s)", f"{duration:.1f}"),
-            ("start (GPS s)", f"{sols[0].t:.3f}")]
+    rows = [("solutions", f"{len(sols)}"),
+            ("first solution (GPS s)", f"{sols[0].t:.3f}"),
+            ("solutions span (s)", f"{sols[-1].t - sols[0].t:.1f}")]
     counts: dict[NavMode, int] = {}
     for x in sols:
         counts[x.mode] = counts.get(x.mode, 0) + 1
     for mode, n in counts.items():
         rows.append((f"time in {MODE_STYLE[mode][1]} (%)", f"{100.0 * n / len(sols):.1f}"))
-    rows.append(("GNSS outages", f"{len(inp.outages)}"))
+    spans = unaided_windows(inp)
+    longest = max((b - a for a, b in spans), default=0.0)
+    rows.append(("spans not DGPS-aided", f"{len(spans)}"))
+    if spans:
+        rows.append(("longest span not DGPS-aided (s)", f"{longest:.1f}"))
+    if inp.outages:
+        rows.append(("requested outage / INS/VMS windows", f"{len(inp.outages)}"))
     rows.append(("largest horizontal 1-sigma (m)", f"{float(np.max(s.sigma_h)):.2f}"))
     if s.h_error is not None:
         rows.append(("horizontal error rms (m)", f"{float(np.sqrt(np.mean(s.h_error**2))):.3f}"))
         rows.append(("horizontal error max (m)", f"{float(np.max(s.h_error)):.3f}"))
-    for key, value in inp.metrics.items():
-        if isinstance(value, (int, float)):
-            rows.append((key, f"{value:.4g}" if isinstance(value, float) else str(value)))
+    for key, (label, fmt) in METRIC_ROWS.items():
+        value = inp.metrics.get(key)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            rows.append((label, fmt.format(int(value) if "d" in fmt else float(value))))
     last = sols[-1]
     rows.append(("final VMS scale factor error (ppm)", f"{last.vms_scale_factor * 1e6:.0f}"))
     rows.append(("final VMS boresight azimuth (deg)",
@@ -282,7 +321,7 @@ def write_report(inp: ReportInput, out_dir: str | Path) -> list[Path]:
     figures = [out / "track.png", out / "error.png", out / "sensors.png"]
     plot_track(s, figures[0], inp.title)
     fwd = series(inp, inp.forward) if inp.forward else None
-    plot_error(s, inp.outages, figures[1], inp.title, inp.label, fwd)
+    plot_error(s, inp.outages, figures[1], inp.title, inp.label, fwd, unaided_windows(inp))
     plot_sensors(s, inp.vms_truth, figures[2], inp.title)
     summary = out / "summary.html"
     write_summary(summary, inp, s, figures)
