@@ -1,4 +1,4 @@
-"""``surveynav run --config FILE [--duration S]``: the navigation daemon."""
+"""``surveynav run --config FILE [--duration S] [--check]``: the navigation daemon."""
 
 from __future__ import annotations
 
@@ -16,6 +16,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="daemon configuration (TOML, see config/vehicle.example.toml)")
     parser.add_argument("--duration", type=positive_seconds, default=None, metavar="S",
                         help="stop after S seconds (default: run until SIGTERM/SIGINT)")
+    parser.add_argument("--check", action="store_true",
+                        help="validate the config and show what it sets up (sensors, outputs, "
+                             "log), with warnings for devices absent now or a log directory "
+                             "that cannot be written; exit 0 if valid, 2 if not, without "
+                             "starting the daemon (for ExecStartPre= or before enabling it)")
     parser.add_argument("--log-level", default="INFO",
                         choices=("DEBUG", "INFO", "WARNING", "ERROR"), help="journal verbosity")
 
@@ -38,7 +43,19 @@ def pps_source_for(settings):
     return pps.KernelPps(settings.pps.device)
 
 
+def check(path: str) -> int:
+    """``--check``: load (errors are raised, exit 2), then print the config's parts."""
+    from ..service.config_check import check_lines, format_check
+    from ..settings import load_settings
+
+    settings = load_settings(path)
+    print(format_check(settings, check_lines(settings)))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.check:
+        return check(args.config)
     # SIGTERM/SIGINT while the libraries load (a few hundred ms) would kill the process with the
     # signal (exit -15) or a KeyboardInterrupt: note them instead, and stop cleanly with 0.
     early: list[int] = []

@@ -1,0 +1,141 @@
+"""``surveynav run --config FILE --check``: what a valid config sets up, and what is absent now.
+
+A config that loads is valid (:func:`surveynav.settings.load_settings` raised otherwise, naming
+the file, key and value). What this adds is the state of the machine the config points at, as an
+integrator checks it before enabling the service (or in ``ExecStartPre=``): which devices are
+there *now*, whether the log directory can be written. Those are warnings, not errors: the daemon
+waits for a missing device and reopens it with backoff, and it navigates on when logging fails.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from ..nav.engine_config import EngineConfig
+from ..settings import Settings
+
+
+@dataclasses.dataclass(frozen=True)
+class Line:
+    """One row of the check: a part of the config, what it sets up, a warning or None."""
+
+    part: str
+    what: str
+    warning: str | None = None
+
+
+def _serial_device(url: str) -> Path | None:
+    parts = urlsplit(url)
+    return Path(parts.path) if parts.scheme == "serial" else None
+
+
+def _device_warning(device: Path | None) -> str | None:
+    if device is None or device.exists():
+        return None
+    return f"{device} is not there now (the daemon waits for it and reopens it with backoff)"
+
+
+def _can_warning(interface: str, channel: str) -> str | None:
+    if interface != "socketcan" or Path("/sys/class/net", channel).exists():
+        return None
+    return f"no CAN interface {channel} now (ip link; the daemon reopens the bus with backoff)"
+
+
+def _log_warning(directory: Path) -> str | None:
+    """Whether the daemon could create and write files in ``directory`` (created if missing)."""
+    probe = directory
+    while not probe.exists():  # the first existing ancestor must let us create the rest
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder: no raw log (navigation goes on)"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return (f"cannot write in {probe} as this user: no raw log (navigation goes on; the "
+                f"service's tmpfiles entry creates its log directory)")
+    return None
+
+
+def _rate(hz: float, every: str) -> str:
+    return every if hz == 0.0 else f"{hz:g} Hz"
+
+
+def check_lines(settings: Settings) -> list[Line]:
+    """The rows of the check, in the config's order of sections."""
+    s = settings
+    imu = s.imu
+    lines = [Line("imu", f"{imu.protocol.value}, {imu.source.description}, {imu.rate_hz:g} Hz",
+                  _device_warning(_serial_device(imu.source.url)))]
+    if s.gnss is None:
+        lines.append(Line("gnss", "none (INS/VMS or free inertial only)"))
+    else:
+        g = s.gnss
+        lines.append(Line("gnss", f"NMEA, {g.source.description}, {g.rate_hz:g} Hz, GPS-UTC "
+                                  f"{g.leap_seconds} s", _device_warning(_serial_device(g.source.url))))
+    c = s.corrections
+    if c.enabled:
+        what = c.source or c.caster
+        if c.credentials_file is not None:
+            what += f" (credentials {c.credentials_file})"
+        lines.append(Line("corrections", what))
+    else:
+        lines.append(Line("corrections", "off"))
+    if s.wheel is None or not s.wheel.enabled:
+        lines.append(Line("wheel", "none (no VMS: DGPS/INS or free inertial)"))
+    else:
+        w = s.wheel
+        lines.append(Line("wheel", f"CAN {w.interface} {w.channel}, DBC {w.dbc}, {w.rate_hz:g} Hz",
+                          _can_warning(w.interface, w.channel)))
+    p = s.pps
+    lines.append(Line("pps", p.source.value + (f" {p.device}" if p.device else ""),
+                      _device_warning(Path(p.device)) if p.device.startswith("/dev/") else None))
+    init = s.initial
+    lines.append(Line("initial", "static alignment" if init.mode.value == "align" else
+                      f"given state at {init.lat_deg:.7f} deg, {init.lon_deg:.7f} deg, "
+                      f"{init.h_m:.2f} m, heading {init.heading_deg:.2f} deg"))
+    changed = [f"{f.name} = {getattr(s.engine, f.name)!r}" for f in dataclasses.fields(EngineConfig)
+               if getattr(s.engine, f.name) != getattr(EngineConfig(), f.name)]
+    lines.append(Line("filter", f"{len(changed)} setting(s) differ from the defaults"
+                      + (": " + ", ".join(changed) if changed else "")))
+    pub = s.publish
+    lines.append(Line("publish", f"ZeroMQ PUB {pub.endpoint}"
+                      + (f", CURVE keys {pub.curve_key_dir}" if pub.curve_key_dir else "")
+                      + f", solution {_rate(pub.solution_rate_hz, 'every IMU epoch')}, status "
+                        f"{pub.status_rate_hz:g} Hz"))
+    gpsd = s.gpsd
+    lines.append(Line("gpsd", f"gpsd protocol on {gpsd.bind}:{gpsd.port}, {gpsd.rate_hz:g} Hz"
+                      if gpsd.enabled else "off"))
+    n = s.nmea
+    if n.enabled:
+        where = [f"TCP {n.bind}:{n.port}"] if n.port is not None else []
+        if n.serial_device:
+            where.append(f"serial {n.serial_device} @ {n.baud}")
+        lines.append(Line("nmea", f"{', '.join(n.sentences)} at {n.rate_hz:g} Hz on "
+                          + " and ".join(where),
+                          _device_warning(Path(n.serial_device)) if n.serial_device
+                          and n.serial_device.startswith("/dev/") else None))
+    else:
+        lines.append(Line("nmea", "off"))
+    log = s.log
+    if log.enabled:
+        lines.append(Line("log", f"MCAP in {log.directory}, a new file every {log.rotate_mb:g} MB "
+                                 f"or {log.rotate_min:g} min", _log_warning(log.directory)))
+    else:
+        lines.append(Line("log", "off (no raw log: the run cannot be reprocessed)"))
+    return lines
+
+
+def format_check(settings: Settings, lines: list[Line]) -> str:
+    """The text ``--check`` prints: a verdict line, then one row per part with its warnings."""
+    width = max(len(x.part) for x in lines)
+    out = [f"{settings.file}: valid"]
+    for x in lines:
+        out.append(f"  {x.part:<{width}}  {x.what}")
+        if x.warning:
+            out.append(f"  {'':<{width}}  warning: {x.warning}")
+    warned = sum(1 for x in lines if x.warning)
+    out.append(f"{warned} warning(s)" if warned else "no warnings")
+    return "\n".join(out)
