@@ -172,11 +172,11 @@ def test_no_solution_says_why_from_the_data(dataset, tmp_path, capsys):
     (nofix / "gnss.txt").write_text("")
     assert cli.main(["process", str(nofix), "--no-progress"]) == 0
     err = capsys.readouterr().err
-    assert "no solution: no GNSS fix in the IMU data's span" in err and "do not cover" not in err
+    assert "no solution: no GNSS fix up to the IMU data's end" in err and "do not cover" not in err
     # every fix dropped by the windows asked for: the same, and said so
     assert cli.main(["process", str(dataset), "--no-progress", "--out", str(tmp_path / "s.csv"),
                      "--gnss-outages", "0:200"]) == 0
-    assert "no GNSS fix in the IMU data's span" in capsys.readouterr().err
+    assert "no GNSS fix up to the IMU data's end" in capsys.readouterr().err
     short = tmp_path / "short"
     assert cli.main(["simulate", "--scenario", "short", "--duration", "20", "--out", str(short)]) == 0
     capsys.readouterr()

@@ -124,10 +124,16 @@ def no_solution_reason(ds, result, outages, path: Path) -> str:
         return (f"{result.duration_s:.1f} s of IMU data do not cover the alignment "
                 f"({ds.config.static_s:g} s, {where})")
     t0, t1 = result.t0, result.t0 + result.duration_s
-    fixes = [f for f in ds.gnss if t0 <= f.t <= t1
-             and not any(a <= f.t - t0 < b for a, b in outages)]
+    arrivals = getattr(ds, "arrivals", None)  # a daemon's log: fed in its arrival order
+    if arrivals is not None:
+        from ..livefeed import Kind
+
+        given = [r for k, r in arrivals if k is Kind.GNSS]
+    else:
+        given = ds.gnss
+    fixes = [f for f in given if f.t <= t1 and not any(a <= f.t - t0 < b for a, b in outages)]
     if not fixes:
-        return (f"no GNSS fix in the IMU data's span ({t0:.3f}-{t1:.3f} GPS s"
+        return (f"no GNSS fix up to the IMU data's end ({t1:.3f} GPS s"
                 f"{', after the --gnss-outages' if outages else ''}): the alignment takes its "
                 f"position from one")
     return (f"no span of {ds.config.static_s:g} s at rest ({where}): the wheel turned or the "
