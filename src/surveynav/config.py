@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import MISSING, ConfigError
 
 _MISSING = object()
 
@@ -22,10 +22,23 @@ def load_toml(path: str | Path) -> "TomlSection":
     """Read a TOML file and return its root section; a missing or malformed file is a ConfigError."""
     path = Path(path)
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(str(path), "<file>", str(path), "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(str(path), "<file>", str(path), "is a folder, not a TOML file") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "<file>", str(path),
+                          f"cannot read: {exc.strerror or exc}") from None
+    try:  # a byte-order mark (an editor on Windows) is taken off, not reported as bad TOML
+        text = raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ConfigError(str(path), "<file>", str(path),
+                          f"not UTF-8 (byte 0x{raw[exc.start]:02x} on line {line}): TOML files "
+                          f"are UTF-8; save it as UTF-8") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), "<file>", str(path), f"not valid TOML: {exc}") from None
     return TomlSection(str(path), "", data)
@@ -52,7 +65,7 @@ class TomlSection:
         if key in self.data:
             return self.data[key]
         if default is _MISSING:
-            raise self.error(key, None, "required key is missing")
+            raise self.error(key, MISSING, "required key is missing")
         return default
 
     def has(self, key: str) -> bool:

@@ -23,7 +23,18 @@ class ConfigError(SurveynavError):
         self.key = key
         self.value = value
         self.reason = reason
-        super().__init__(f"{self.file}: key '{key}' = {value!r}: {reason}")
+        if key == FILE_KEY:  # the file as a whole (missing, not TOML...): no key to name
+            super().__init__(f"{self.file}: {reason}")
+        elif value is MISSING:  # no value to show
+            super().__init__(f"{self.file}: key '{key}': {reason}")
+        else:
+            super().__init__(f"{self.file}: key '{key}' = {value!r}: {reason}")
+
+
+#: The ``key`` of a ConfigError about a file as a whole (it cannot be read or parsed)
+FILE_KEY = "<file>"
+#: The ``value`` of a ConfigError about a key that is not there
+MISSING = type("Missing", (), {"__repr__": lambda self: "(missing)"})()
 
 
 class DatasetError(SurveynavError):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -238,15 +239,30 @@ def _corrections(s: TomlSection) -> CorrectionSettings:
     cred = s.str("credentials_file", "")
     out = CorrectionSettings(enabled, caster, _path(s, cred) if cred else None, source)
     if enabled and out.credentials_file is not None and not out.credentials_file.is_file():
-        raise s.error("credentials_file", cred, "file not found")
+        from .transports.ntrip import ENV_USER
+
+        if ENV_USER not in os.environ:
+            raise s.error("credentials_file", cred, f"file not found (and no {ENV_USER} in the "
+                          "environment to use instead)")
+        out = dataclasses.replace(out, credentials_file=None)  # the environment's, as documented
     s.finish()
     return out
+
+
+# [wheel] keys that describe a DBC message of one's own: they need ``signals`` (config_from_toml)
+DECODE_KEYS = ("message", "kind", "counter_mode", "direction_signal", "reverse_values",
+               "rolling_counter_signal", "status_signal", "fault_values")
 
 
 def _wheel(s: TomlSection) -> WheelSettings:
     from .protocols.wheel_can import ENCODER_CONFIG, config_from_toml
 
     dbc = s.str("dbc", "../drivers/wheel-encoder.dbc")
+    if not s.has("signals"):
+        for key in DECODE_KEYS:
+            if s.has(key):
+                raise s.error(key, s.data[key], "needs signals too (the DBC signal names to "
+                              "read); without them the default encoder message is decoded")
     decode = config_from_toml(s)[1] if s.has("signals") else ENCODER_CONFIG
     out = WheelSettings(s.bool("enabled", True), s.str("interface", "socketcan"),
                         s.str("channel", "can0"), _path(s, dbc), decode,

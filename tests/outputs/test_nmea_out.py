@@ -179,6 +179,67 @@ def test_serial_port_on_a_pty():
     assert lines and all(_parse(ln) is not None for ln in lines)
 
 
+def _read_all(fd: int) -> bytes:
+    os.set_blocking(fd, False)
+    try:
+        return os.read(fd, 65536)
+    except BlockingIOError:
+        return b""
+
+
+def test_a_serial_port_absent_or_pulled_out_is_reopened_with_backoff(tmp_path):
+    """The NMEA serial output's port missing at start-up, then pulled out while running, is
+    opened again once it is back: epochs meanwhile are dropped, nothing raises."""
+    from surveynav.outputs.nmea_out import SerialSink
+
+    link = tmp_path / "ttyNMEA"  # the udev-style name; the device behind it comes and goes
+    now = [100.0]
+    output = NmeaOutput(NmeaConfig(enabled=True, port=None, rate_hz=20.0))
+    sink = SerialSink(str(link), 115200, clock=lambda: now[0])
+    output._sinks.append(sink)
+    assert not sink.is_open and "ttyNMEA" in sink.error
+
+    def epoch(k):
+        output.publish(make_solution(T0 + k), make_fix(T0 + k))
+
+    epoch(0)
+    assert output.stats.dropped == 1 and output.stats.bytes_sent == 0
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    link.symlink_to(os.ttyname(slave))
+    epoch(1)  # the retry is not due yet (0.5 s after the failure)
+    assert not sink.is_open and output.stats.dropped == 2
+    now[0] += 0.6
+    epoch(2)
+    assert sink.is_open and sink.error is None
+    got = _read_all(master)
+    assert got.startswith(b"$GNGGA") and all(_parse(ln + b"\n") for ln in got.splitlines())
+    # pulled out: the pty's other side goes away, writes fail (EIO)
+    os.close(master)
+    os.close(slave)
+    epoch(3)
+    assert not sink.is_open and sink.error
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    link.unlink()
+    link.symlink_to(os.ttyname(slave))
+    try:
+        now[0] += 0.3  # the open had reset the backoff: the retry is due 0.5 s after the failure
+        epoch(4)
+        assert not sink.is_open and output.stats.dropped == 4  # epochs 0, 1, 3, 4
+        now[0] += 0.3
+        epoch(5)
+        assert sink.is_open
+        got = _read_all(master)
+        lines = got.splitlines()
+        assert lines and lines[0].startswith(b"$GNGGA") and all(_parse(ln + b"\n") for ln in lines)
+    finally:
+        output._sinks.clear()
+        sink.close()
+        os.close(master)
+        os.close(slave)
+
+
 def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
     """Run our NMEA into Debian's gpsd on a pty and return gpsd's TPVs and what we published."""
     master, slave = pty.openpty()

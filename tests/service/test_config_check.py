@@ -68,6 +68,8 @@ def test_the_shipped_configs_check_clean_of_errors(capsys):
         assert cli.main(["run", "--config", str(path), "--check"]) == 0
         out = capsys.readouterr().out
         assert out.startswith(f"{path}: valid\n") and "\n  log " in out
+        if name == "vehicle.example.toml":  # it writes every default, to the digits it shows
+            assert "0 setting(s) differ from the defaults" in out
 
 
 def test_an_invalid_config_exits_2_naming_the_key(tmp_path, capsys):
@@ -93,3 +95,76 @@ def test_an_unwritable_log_folder_is_warned(tmp_path, monkeypatch):
         _config(tmp_path, "/dev/null", str(locked / "logs" / "run"))))}
     assert asked == [locked]
     assert lines["log"].warning.startswith(f"cannot write in {locked} as this user")
+
+
+def _with(tmp_path: Path, extra: str) -> Path:
+    return _config(tmp_path, "/dev/null", str(tmp_path / "logs"), extra)
+
+
+def test_check_parses_the_files_the_config_points_at(tmp_path, capsys):
+    """What `run` refuses at start-up `--check` refuses too: a DBC that does not parse or lacks
+    the message, a message map that is not one, a credentials file without user:password."""
+    (tmp_path / "bad.dbc").write_text("garbage\n")
+    (tmp_path / "map.toml").write_text("x = 1\n")
+    (tmp_path / "creds").write_text("justauser\n")
+    wheel = _config(tmp_path, "/dev/null", str(tmp_path)).read_text()
+    cases = [
+        (wheel.replace(f"{ROOT}/drivers/wheel-encoder.dbc", str(tmp_path / "bad.dbc")),
+         f"{tmp_path / 'bad.dbc'}: cannot read the DBC"),
+        (wheel.replace(f"{ROOT}/drivers/ins-1553.toml", str(tmp_path / "map.toml")),
+         f"{tmp_path / 'map.toml'}: key 'message': required key is missing"),
+        (wheel.replace("wheel-encoder.dbc", "vehicle-vw-example.dbc"),
+         "key 'wheel.message' = 'WheelEncoder': no such message (DBC "),
+        (wheel + f'[corrections]\nenabled = true\ncaster = "ntrip://127.0.0.1:2101/M"\n'
+                 f'credentials_file = "{tmp_path / "creds"}"\n',
+         "expected one line 'user:password'"),
+    ]
+    for i, (text, message) in enumerate(cases):
+        path = tmp_path / f"case{i}.toml"
+        path.write_text(text)
+        assert cli.main(["run", "--config", str(path), "--check"]) == 2, message
+        assert message in capsys.readouterr().err, message
+
+
+def test_credentials_from_the_environment_when_the_file_is_absent(tmp_path, monkeypatch):
+    extra = ('[corrections]\nenabled = true\ncaster = "ntrip://127.0.0.1:2101/M"\n'
+             f'credentials_file = "{tmp_path / "absent"}"\n')
+    monkeypatch.delenv("SURVEYNAV_NTRIP_USER", raising=False)
+    from surveynav.errors import ConfigError
+
+    try:
+        load_settings(_with(tmp_path, extra))
+        raise AssertionError("an absent credentials file with no environment must be an error")
+    except ConfigError as exc:
+        assert exc.key == "corrections.credentials_file" and "SURVEYNAV_NTRIP_USER" in str(exc)
+    monkeypatch.setenv("SURVEYNAV_NTRIP_USER", "crew")
+    monkeypatch.setenv("SURVEYNAV_NTRIP_PASSWORD", "secret")
+    settings = load_settings(_with(tmp_path, extra))
+    assert settings.corrections.credentials_file is None  # -> load_credentials reads the env
+    from surveynav.transports.ntrip import load_credentials
+
+    creds = load_credentials(settings.corrections.credentials_file)
+    assert (creds.user, creds.password) == ("crew", "secret")
+
+
+def test_a_decode_key_without_signals_is_named(tmp_path, capsys):
+    path = _config(tmp_path, "/dev/null", str(tmp_path))
+    path.write_text(path.read_text().replace('channel = "surveynav-no-such-can"',
+                                             'channel = "x"\nmessage = "WheelPulses"'))
+    assert cli.main(["run", "--config", str(path), "--check"]) == 2
+    assert "key 'wheel.message' = 'WheelPulses': needs signals too" in capsys.readouterr().err
+
+
+def test_config_files_that_are_not_utf8_toml_are_one_error_line(tmp_path, capsys):
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes(b"[imu]\n# 20\xb0 C\n")
+    assert cli.main(["run", "--config", str(latin1), "--check"]) == 2
+    assert f"{latin1}: not UTF-8 (byte 0xb0 on line 2)" in capsys.readouterr().err
+    good = _config(tmp_path, "/dev/null", str(tmp_path))
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + good.read_bytes())  # as Notepad saves it
+    assert cli.main(["run", "--config", str(bom), "--check"]) == 0
+    capsys.readouterr()
+    for folder in (str(tmp_path), ""):
+        assert cli.main(["run", "--config", folder, "--check"]) == 2
+        assert "is a folder, not a TOML file" in capsys.readouterr().err

@@ -180,3 +180,37 @@ def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
     assert c["enabled"] and c["state"] == "STREAMING" and c["connects"] == 1
     assert c["frames"] >= 5 and c["bad_frames"] >= 1 and c["age_s"] is not None
     assert got.count(frames) >= 5 and b"garbage" not in got and bytes(corrupt[:20]) not in got
+
+
+def test_an_output_port_already_taken_stops_start_up_naming_the_key(tmp_path, capsys):
+    """Another gpsd (or a second daemon) on the gpsd or NMEA port: exit 2 naming the key, as a
+    ZeroMQ endpoint already bound does, and no log begun."""
+    from surveynav import cli
+
+    for section in ("gpsd", "nmea"):
+        with socket.socket() as held:
+            held.bind(("127.0.0.1", 0))
+            held.listen()
+            port = held.getsockname()[1]
+            path = tmp_path / f"{section}.toml"
+            other = "nmea" if section == "gpsd" else "gpsd"
+            path.write_text(f"""
+[imu]
+protocol = "ch10"
+port = {_port(socket.SOCK_DGRAM)}
+message_map = "{ROOT}/drivers/ins-1553.toml"
+[publish]
+endpoint = "tcp://127.0.0.1:{_port()}"
+[log]
+directory = "{tmp_path}/logs-{section}"
+[outputs.{section}]
+enabled = true
+port = {port}
+[outputs.{other}]
+enabled = false
+""")
+            assert cli.main(["run", "--config", str(path), "--duration", "2"]) == 2
+        err = capsys.readouterr().err
+        assert f"key 'outputs.{section}.port' = {port}: cannot listen on 127.0.0.1:{port}" in err, err
+        assert str(path) in err
+        assert not list((tmp_path / f"logs-{section}").glob("*.mcap"))

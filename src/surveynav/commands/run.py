@@ -49,8 +49,22 @@ def check(path: str) -> int:
     from ..settings import load_settings
 
     settings = load_settings(path)
+    load_referenced_files(settings)
     print(format_check(settings, check_lines(settings)))
     return 0
+
+
+def load_referenced_files(settings) -> None:
+    """Parse what the config points at as the daemon does at start-up: the 1553 message map
+    and the DBC (the channels' decoders), the NTRIP credentials; errors name file and key."""
+    from ..service.recipe import build_channels
+
+    build_channels(settings)
+    c = settings.corrections
+    if c.enabled and c.caster and not c.source:
+        from ..transports.ntrip import load_credentials
+
+        load_credentials(c.credentials_file)
 
 
 def run(args: argparse.Namespace) -> int:

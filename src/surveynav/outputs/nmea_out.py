@@ -23,6 +23,7 @@ import asyncio
 import logging
 import math
 import os
+import time
 from dataclasses import dataclass
 
 from ..config import TomlSection
@@ -154,29 +155,78 @@ class FdSink:
 
 
 class SerialSink:
-    """A serial port (pyserial, any URL it accepts) written without blocking."""
+    """A serial port (pyserial, any URL it accepts) written without blocking, reopened with
+    backoff: a port that is not there at start-up, or an adapter pulled out while running, costs
+    the epochs written meanwhile (``stats.dropped``), never the daemon or its navigation."""
 
-    def __init__(self, device: str, baud: int) -> None:
+    RETRY_MIN_S = 0.5  # s, first reopen attempt after a failure
+    RETRY_MAX_S = 10.0  # s, backoff ceiling
+
+    def __init__(self, device: str, baud: int, clock=time.monotonic) -> None:
+        self.device, self.baud = device, baud
+        self._clock = clock
+        self._port = None
+        self._retry_at = 0.0
+        self._delay = self.RETRY_MIN_S
+        self.error: str | None = None  # the last failure, while the port is not open
+        self.opened = 0  # times the port was opened: a rest of a sentence is not for a new one
+        self._open()
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None
+
+    def _open(self) -> None:
         import serial  # pyserial; imported here so TCP-only use does not need a port
 
-        self._port = serial.serial_for_url(device, baudrate=baud, timeout=0, write_timeout=0)
-        self._failed = False
+        try:
+            self._port = serial.serial_for_url(self.device, baudrate=self.baud, timeout=0,
+                                               write_timeout=0)
+        except (OSError, ValueError, serial.SerialException) as exc:
+            self._failed(exc)
+            return
+        self.opened += 1
+        if self.error is not None:
+            log.info("NMEA serial output %s: open again", self.device)
+        self.error = None
+        self._delay = self.RETRY_MIN_S
+
+    def _failed(self, exc: Exception) -> None:
+        message = str(exc)
+        if message != self.error:  # once per cause, not on every retry
+            log.warning("NMEA serial output %s: %s; retrying with backoff (up to %g s)",
+                        self.device, message, self.RETRY_MAX_S)
+        self.error = message
+        if self._port is not None:
+            try:
+                self._port.close()
+            except (OSError, ValueError):
+                pass
+        self._port = None
+        self._retry_at = self._clock() + self._delay
+        self._delay = min(2.0 * self._delay, self.RETRY_MAX_S)
 
     def write(self, data: bytes) -> int:
         # write_timeout=0 makes pyserial write what the driver takes and return that count.
         import serial
 
+        if self._port is None:
+            if self._clock() < self._retry_at:
+                return 0
+            self._open()
+            if self._port is None:
+                return 0
         try:
             return self._port.write(data) or 0
         except (OSError, serial.SerialException) as exc:
             # A vanished adapter must not stop navigation: the epoch is counted as dropped.
-            if not self._failed:
-                log.warning("NMEA serial output %s: %s", self._port.port, exc)
-            self._failed = True
+            self._failed(exc)
             return 0
 
     def close(self) -> None:
-        self._port.close()
+        if self._port is not None:
+            self._port.close()
+            self._port = None
 
 
 @dataclass(slots=True)
@@ -198,6 +248,7 @@ class NmeaOutput:
         self._geoid = GeoidSeparation(config.geoid_separation_m)
         self._sinks = list(sinks)
         self._tails: dict[int, bytes] = {}  # sink index -> rest of a sentence a short write cut
+        self._opened: dict[int, int | None] = {}  # sink index -> its ``opened`` at that cut
         self._writers: set[asyncio.StreamWriter] = set()
         self._server: asyncio.AbstractServer | None = None
 
@@ -264,6 +315,10 @@ class NmeaOutput:
         kept and written first next time; the whole sentences after it are dropped (stale by
         then), and so is a new epoch while such a rest is still waiting (``stats.dropped``)."""
         tail = self._tails.get(i, b"")
+        opened = getattr(sink, "opened", None)  # a reopened port: the rest is not its sentence
+        if opened is not None and self._opened.get(i, opened) != opened:
+            tail = b""
+        self._opened[i] = opened
         if tail:
             written = sink.write(tail)
             self.stats.bytes_sent += written

@@ -10,6 +10,7 @@ waits for a missing device and reopens it with backoff, and it navigates on when
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -63,17 +64,39 @@ def _rate(hz: float, every: str) -> str:
     return every if hz == 0.0 else f"{hz:g} Hz"
 
 
+def _same(a, b) -> bool:
+    """Equal, floats to the 6 digits a config file writes them with (1.45444e-07 rad/s is the
+    default 0.03 deg/h, not a change of it)."""
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        try:
+            return math.isclose(float(a), float(b), rel_tol=1e-5, abs_tol=0.0)
+        except (TypeError, ValueError):
+            return False
+    return a == b
+
+
+def _where(source) -> str:
+    """A source for humans, a serial device resolved as the daemon opens it."""
+    device = _serial_device(source.url)
+    if device is None:
+        return source.description
+    baud = source.description.rsplit("@", 1)[-1].strip()
+    return f"serial {device} @ {baud}"
+
+
 def check_lines(settings: Settings) -> list[Line]:
     """The rows of the check, in the config's order of sections."""
     s = settings
     imu = s.imu
-    lines = [Line("imu", f"{imu.protocol.value}, {imu.source.description}, {imu.rate_hz:g} Hz",
+    lines = [Line("imu", f"{imu.protocol.value}, {_where(imu.source)}, {imu.rate_hz:g} Hz",
                   _device_warning(_serial_device(imu.source.url)))]
     if s.gnss is None:
         lines.append(Line("gnss", "none (INS/VMS or free inertial only)"))
     else:
         g = s.gnss
-        lines.append(Line("gnss", f"NMEA, {g.source.description}, {g.rate_hz:g} Hz, GPS-UTC "
+        lines.append(Line("gnss", f"NMEA, {_where(g.source)}, {g.rate_hz:g} Hz, GPS-UTC "
                                   f"{g.leap_seconds} s", _device_warning(_serial_device(g.source.url))))
     c = s.corrections
     if c.enabled:
@@ -96,8 +119,9 @@ def check_lines(settings: Settings) -> list[Line]:
     lines.append(Line("initial", "static alignment" if init.mode.value == "align" else
                       f"given state at {init.lat_deg:.7f} deg, {init.lon_deg:.7f} deg, "
                       f"{init.h_m:.2f} m, heading {init.heading_deg:.2f} deg"))
+    default = EngineConfig()
     changed = [f"{f.name} = {getattr(s.engine, f.name)!r}" for f in dataclasses.fields(EngineConfig)
-               if getattr(s.engine, f.name) != getattr(EngineConfig(), f.name)]
+               if not _same(getattr(s.engine, f.name), getattr(default, f.name))]
     lines.append(Line("filter", f"{len(changed)} setting(s) differ from the defaults"
                       + (": " + ", ".join(changed) if changed else "")))
     pub = s.publish

@@ -19,7 +19,7 @@ import time
 from dataclasses import replace
 from typing import Callable
 
-from ..errors import DriverError
+from ..errors import ConfigError, DriverError
 from ..nav.engine import Engine
 from ..settings import InitMode, PpsSource, Settings
 from ..types import NavMode, PpsEdge, Solution
@@ -151,9 +151,9 @@ class Daemon:
                 pass  # not the main thread (tests run the daemon in a thread)
         if self.stop_requested is not None and self.stop_requested():
             self.stop()  # a signal came while the daemon was being built: start and stop at once
+        await self._start_outputs()  # first: a port taken stops start-up before a log is begun
         if self.rawlog is not None:
             self.rawlog.start()
-        await self._start_outputs()
         self._start_sources()
         if self.on_started is not None:
             self.on_started(self)
@@ -463,7 +463,14 @@ class Daemon:
         if s.nmea.enabled:
             self.outputs.append(nmea)
         for out in self.outputs:
-            await out.start()
+            try:
+                await out.start()
+            except OSError as exc:  # the port is taken (another gpsd, a second daemon) or not ours
+                section = "gpsd" if out is not nmea else "nmea"
+                cfg = s.gpsd if section == "gpsd" else s.nmea
+                raise ConfigError(str(s.file), f"outputs.{section}.port", cfg.port,
+                                  f"cannot listen on {cfg.bind}:{cfg.port}: "
+                                  f"{exc.strerror or exc}") from None
 
 
 def run_daemon(daemon: Daemon, duration_s: float | None = None,

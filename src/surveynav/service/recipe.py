@@ -32,7 +32,15 @@ def build_channels(settings: Settings) -> dict[str, Channel]:
     if settings.wheel is not None and settings.wheel.enabled:
         from .wheel import WheelChannel
 
-        out["wheel"] = WheelChannel(settings.wheel.dbc, settings.wheel.decode)
+        from ..errors import FILE_KEY, ConfigError
+
+        try:
+            out["wheel"] = WheelChannel(settings.wheel.dbc, settings.wheel.decode)
+        except ConfigError as exc:  # a message or signal the DBC lacks: a key of [wheel]
+            if exc.key == FILE_KEY:
+                raise
+            raise ConfigError(str(settings.file), f"wheel.{exc.key}", exc.value,
+                              f"{exc.reason.removesuffix(' in the DBC')} (DBC {settings.wheel.dbc})") from None
     return out
 
 
