@@ -40,6 +40,59 @@ def test_listen_prints_json_lines():
                                    for m in lines)
 
 
+def test_listen_skips_what_is_not_surveynav_and_says_when_nothing_comes(monkeypatch, capsys):
+    """A foreign or broken publisher on the endpoint: each kind of bad message is named once on
+    stderr and skipped; a message lacking a field is printed whole; silence is said, once."""
+    import zmq
+
+    from surveynav import cli
+    from surveynav.commands import listen
+
+    monkeypatch.setattr(listen, "QUIET_NOTE_S", 0.3)
+    ctx = zmq.Context.instance()
+    pub = ctx.socket(zmq.PUB)
+    port = pub.bind_to_random_port("tcp://127.0.0.1")
+    stop = threading.Event()
+
+    def feed():
+        time.sleep(1.0)  # first the silence
+        while not stop.is_set():
+            pub.send_multipart([b"status"])  # one frame
+            pub.send_multipart([b"status", b"not json"])
+            pub.send_multipart([b"status", b'{"schema": 2}'])
+            pub.send_multipart([b"solution", b'{"schema": 1, "mode": "DGPS_INS", "lat_deg": 35.0}'])
+            time.sleep(0.05)
+
+    th = threading.Thread(target=feed, daemon=True)
+    th.start()
+    try:
+        rc = cli.main(["listen", "--endpoint", f"tcp://127.0.0.1:{port}", "--count", "2"])
+    finally:
+        stop.set()
+        th.join()
+        pub.close(linger=0)
+    out, err = capsys.readouterr()
+    assert rc == 0
+    assert out.splitlines() == ['solution {"schema": 1, "mode": "DGPS_INS", "lat_deg": 35.0}'] * 2
+    assert err.count("nothing from") == 1 and "still waiting (is the daemon running?" in err
+    for why in ("1 frame(s), not topic and body", "the body is not JSON", "not surveynav schema 1"):
+        assert err.count(why) == 1, (why, err)
+
+
+def test_listen_arguments_are_checked(capsys):
+    from surveynav import cli
+
+    for args in (["--count", "-3"], ["--timeout", "-1"], ["--timeout", "nan"],
+                 ["--endpoint", "tcp://127.0.0.1:99999"], ["--endpoint", "tcp://127.0.0.1"]):
+        try:
+            rc = cli.main(["listen", *args])
+        except SystemExit as exc:  # argparse's own (usage line and the error)
+            rc = exc.code
+        assert rc == 2, args
+        err = capsys.readouterr().err
+        assert args[0] in err and "Traceback" not in err, (args, err)
+
+
 def _write_log(tmp_path, seconds=1.0):
     log = RawLog(LogSettings(tmp_path, chunk_bytes=2048))
     log.start()
