@@ -5,6 +5,7 @@ NMEA sentences even when the NMEA output is off, both outputs print UTC with the
 import asyncio
 import json
 import socket
+import time
 from pathlib import Path
 
 from surveynav.service.daemon import Daemon
@@ -214,3 +215,47 @@ enabled = false
         assert f"key 'outputs.{section}.port' = {port}: cannot listen on 127.0.0.1:{port}" in err, err
         assert str(path) in err
         assert not list((tmp_path / f"logs-{section}").glob("*.mcap"))
+
+
+def test_without_a_solution_the_outputs_say_no_fix(tmp_path):
+    """Aligning (or the IMU silent): gpsd clients get TPV mode 1 and NMEA clients GGA quality 0
+    and RMC V about once a second, as from a receiver without a fix, not silence; a solution
+    given to the outputs stops it."""
+    from pynmeagps import NMEAReader
+
+    async def main():
+        daemon = Daemon(_settings(tmp_path, 18), engine=FakeEngine())
+        await daemon._start_outputs()
+        (gpsd,) = daemon.outputs
+        reader, writer = await asyncio.open_connection("127.0.0.1", gpsd.port)
+        await _lines(reader, b'"VERSION"')
+        writer.write(b'?WATCH={"enable":true,"json":true,"nmea":true};\n')
+        await _lines(reader, b'"WATCH"')
+        daemon._outputs_without_solution()  # no GPS time yet: no time fields
+        first = await _lines(reader, b"RMC")
+        daemon.timekeeper.host.add_edge(time.monotonic_ns(), int((T0 + 5.0) * 1e9))
+        daemon._outputs_without_solution()
+        timed = await _lines(reader, b"RMC")
+        daemon._on_solution(_solution(T0 + 6.0))
+        aided = await _lines(reader, b"ZDA")
+        daemon._outputs_without_solution()  # a solution just now: nothing more is sent
+        try:
+            extra = await asyncio.wait_for(reader.readline(), 0.3)
+        except asyncio.TimeoutError:
+            extra = b""
+        writer.close()
+        for out in daemon.outputs:
+            await out.close()
+        daemon.publisher.close()
+        return first, timed, aided, extra
+
+    first, timed, aided, extra = asyncio.run(main())
+    tpv = _tpv(first)
+    assert tpv["mode"] == 1 and "time" not in tpv and "lat" not in tpv
+    gga = NMEAReader.parse(next(x for x in first if x[3:6] == b"GGA"), validate=1)
+    rmc = NMEAReader.parse(next(x for x in first if x[3:6] == b"RMC"), validate=1)
+    assert gga.quality == 0 and gga.lat == "" and rmc.status == "V"
+    tpv = _tpv(timed)
+    assert tpv["mode"] == 1 and tpv["time"].startswith("2024-05-17T16:53:")
+    assert _nmea(timed, b"GGA")[1].startswith("1653") and _nmea(timed, b"GGA")[6] == "0"
+    assert _tpv(aided)["mode"] == 3 and extra == b""

@@ -68,6 +68,18 @@ def _r(value: float, digits: int) -> float:
     return round(float(value), digits)
 
 
+def no_fix_tpv(t: float | None, *, device: str, week: int = 0,
+               leap_seconds: int = LEAP_SECONDS) -> dict:
+    """``TPV`` with no position (``mode`` 1), as gpsd sends while its receiver has no fix: the
+    filter aligning, or no solution at all (the IMU silent); ``time`` only when GPS time is known
+    (``t``, GPS s)."""
+    msg: dict = {"class": "TPV", "device": device}
+    if t is not None:
+        msg["time"] = iso_utc(t, week=week, leap_seconds=leap_seconds)
+    msg.update(mode=int(GpsdMode.NO_FIX), status=int(GpsdStatus.UNKNOWN))
+    return msg
+
+
 def tpv(sol: Solution, fix: GnssFix | None, *, device: str, geoid_sep_m: float | None,
         week: int = 0, leap_seconds: int = LEAP_SECONDS) -> dict:
     """``TPV`` of one solution; ``mode`` 1 (no position) while the filter aligns.
@@ -75,11 +87,10 @@ def tpv(sol: Solution, fix: GnssFix | None, *, device: str, geoid_sep_m: float |
     ``geoid_sep_m`` None (unknown): ``altMSL`` and ``geoidSep`` are left out (both are optional in
     gpsd_json(5)) rather than sent as the ellipsoidal height and 0.
     """
+    if sol.mode is NavMode.ALIGNING:
+        return no_fix_tpv(sol.t, device=device, week=week, leap_seconds=leap_seconds)
     msg: dict = {"class": "TPV", "device": device,
                  "time": iso_utc(sol.t, week=week, leap_seconds=leap_seconds)}
-    if sol.mode is NavMode.ALIGNING:
-        msg.update(mode=int(GpsdMode.NO_FIX), status=int(GpsdStatus.UNKNOWN))
-        return msg
     acc = accuracy(sol)
     vn, ve, vd = sol.vel_ned
     msg.update(

@@ -112,9 +112,11 @@ class _Latest:
 class GpsdServer:
     """asyncio TCP server speaking gpsd's client protocol; see the module docstring."""
 
-    def __init__(self, config: GpsdConfig, nmea_sentences=None) -> None:
+    def __init__(self, config: GpsdConfig, nmea_sentences=None, nmea_no_fix=None) -> None:
         """``nmea_sentences(solution, fix) -> list[bytes]`` (e.g. ``NmeaOutput.sentences``), if
-        given, answers ``?WATCH={"nmea":true}`` (``gpspipe -r``) with the fused solution as NMEA."""
+        given, answers ``?WATCH={"nmea":true}`` (``gpspipe -r``) with the fused solution as NMEA;
+        ``nmea_no_fix(t) -> list[bytes]`` (``NmeaOutput.no_fix_sentences``) the same without one."""
+        self._nmea_no_fix = nmea_no_fix
         self.config = config
         self.stats = ServerStats()
         self._gate = RateGate(config.rate_hz)
@@ -178,6 +180,28 @@ class GpsdServer:
                         client.send(msg, self.stats)
             if client.nmea:
                 for sentence in latest.nmea:
+                    client.send(sentence, self.stats)
+
+    def publish_no_fix(self, t: float | None) -> None:
+        """No solution to give (aligning, or none for a while): ``TPV`` mode 1 to watching JSON
+        clients, the no-fix NMEA to NMEA ones, as gpsd does for a receiver without a fix, so that
+        a client can tell "no fix yet" from a broken link. ``t``: GPS s now, None if unknown.
+        The daemon calls it about once a second."""
+        cfg = self.config
+        when = {"week": cfg.gps_week, "leap_seconds": cfg.leap_seconds}
+        latest = self._latest
+        latest.tpv = gpsd_json.no_fix_tpv(t, device=cfg.device, **when)
+        latest.att = latest.gst = None
+        nmea = (list(self._nmea_no_fix(t)) if self._nmea_no_fix is not None
+                and any(c.nmea for c in self._clients) else [])
+        latest.nmea = nmea
+        for client in list(self._clients):
+            if not client.watch:
+                continue
+            if client.json:
+                client.send(latest.tpv, self.stats)
+            if client.nmea:
+                for sentence in nmea:
                     client.send(sentence, self.stats)
 
     # -- one client ---------------------------------------------------------------------------

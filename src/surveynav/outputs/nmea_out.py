@@ -287,6 +287,20 @@ class NmeaOutput:
                                   sentences=cfg.sentences, week=cfg.gps_week,
                                   leap_seconds=cfg.leap_seconds)
 
+    def no_fix_sentences(self, t: float | None) -> list[bytes]:
+        """GGA quality 0 and RMC status V (those of them configured) for "no solution": the
+        filter aligning or nothing from it for a while. ``t``: GPS s now, None if unknown."""
+        cfg = self.config
+        utc = None if t is None else gps_to_utc(t, week=cfg.gps_week, leap_seconds=cfg.leap_seconds)
+        gga, rmc = nb.build_no_fix(utc, talker=cfg.talker)
+        return [x for name, x in (("GGA", gga), ("RMC", rmc)) if name in cfg.sentences]
+
+    def publish_no_fix(self, t: float | None) -> None:
+        """Send :meth:`no_fix_sentences` to every sink and client (the daemon, about 1 Hz)."""
+        data = b"".join(self.no_fix_sentences(t))
+        if data:
+            self._send(data)
+
     def publish(self, solution: Solution, fix: GnssFix | None = None) -> None:
         """Offer one solution and the receiver's latest fix; sends at ``rate_hz``. Never blocks."""
         if not self._gate.admit(solution.t):
@@ -298,6 +312,9 @@ class NmeaOutput:
         if not data:
             return
         self.stats.epochs += 1
+        self._send(data)
+
+    def _send(self, data: bytes) -> None:
         for i, sink in enumerate(self._sinks):
             self._write_sink(i, sink, data)
         for writer in list(self._writers):

@@ -89,6 +89,19 @@ def build_rmc(
     return sentence(talker, "RMC", fields)
 
 
+def build_no_fix(utc: _dt.datetime | None, *, talker: str = "GP",
+                 time_decimals: int = TIME_DECIMALS) -> list[bytes]:
+    """GGA with quality 0 and RMC with status V, no position, as a receiver sends them before
+    its first fix; the time fields empty while UTC is unknown (``utc`` None)."""
+    time_ = None if utc is None else fmt_time(utc, time_decimals)
+    date = None if utc is None else _round_time(utc, time_decimals).strftime("%d%m%y")
+    gga = sentence(talker, "GGA", [time_, None, None, None, None, 0, "00", None, None, None,
+                                   None, None, None, None])
+    rmc = sentence(talker, "RMC", [time_, "V", None, None, None, None, None, None, date, None,
+                                   None, "N"])
+    return [gga, rmc]
+
+
 def build_vtg(speed: float, course_deg: float | None, *, mode: str = "D", talker: str = "GP") -> bytes:
     """VTG; ``speed`` in m/s. Magnetic course left empty (we have no declination model)."""
     fields = [_f(course_deg, 3), "T", None, "M", f"{speed / KNOT:.3f}", "N",

@@ -19,9 +19,10 @@ import time
 from dataclasses import replace
 from typing import Callable
 
-from ..errors import ConfigError, DriverError
+from ..errors import ConfigError, DriverError, SyncError
 from ..nav.engine import Engine
 from ..settings import InitMode, PpsSource, Settings
+from ..timesync.gpstime import gps_ns_to_s
 from ..types import NavMode, PpsEdge, Solution
 from .health import ModeTracker, daemon_mode
 from .messages import solution_message
@@ -47,6 +48,8 @@ LOG_RETRY_S = 30.0  # s between attempts to start a stopped raw log again (disk 
 #: s; the interpreter's default of 5 ms would be the latency a solution can wait behind the log
 #: writer thread; shorter costs more switches between the two (measured: no CPU change at 200 Hz)
 GIL_SWITCH_S = 0.0005
+#: s without a solution after which the gpsd and NMEA outputs send "no fix" (at the status rate)
+NO_FIX_AFTER_S = 1.5
 
 
 class RateGate:
@@ -128,6 +131,7 @@ class Daemon:
         self.last_status: dict | None = None
         self._engine_mode: NavMode | None = None
         self._startup_reported = False
+        self._output_mono = -math.inf  # monotonic s of the last solution given to the outputs
 
     def _make_log(self, extra: dict) -> RawLog | None:
         ls = self.settings.log
@@ -380,6 +384,7 @@ class Daemon:
             if self.observers[0] is not None:
                 self.observers[0](sol, msg)
         if self.outputs:
+            self._output_mono = time.monotonic()
             # A DEGRADED daemon (IMU silent, time sync lost) must not be reported as DGPS-aided
             # to mapping software: the outputs get the daemon's mode then, not the filter's.
             shown = replace(sol, mode=mode) if mode is NavMode.DEGRADED else sol
@@ -426,7 +431,21 @@ class Daemon:
             self._check_startup()
             self._check_mode()
             self._publish_status()
+            self._outputs_without_solution()
             self.notifier.status(self._status_line())
+
+    def _outputs_without_solution(self) -> None:
+        """With no solution for :data:`NO_FIX_AFTER_S` (aligning, the IMU silent), the live
+        outputs say "no fix" (gpsd TPV mode 1, GGA quality 0 / RMC V) at the status rate
+        instead of going quiet, as a receiver does: clients tell no fix from a dead link."""
+        if not self.outputs or time.monotonic() - self._output_mono < NO_FIX_AFTER_S:
+            return
+        try:
+            t = gps_ns_to_s(self.timekeeper.host.to_gps_ns(time.monotonic_ns()))
+        except SyncError:
+            t = None  # no GPS time yet: the sentences' time fields stay empty
+        for out in self.outputs:
+            out.publish_no_fix(t)
 
     def _publish_status(self) -> None:
         msg = status_message(self)
@@ -459,7 +478,8 @@ class Daemon:
         if s.gpsd.enabled:
             from ..outputs.gpsd_server import GpsdServer
 
-            self.outputs.append(GpsdServer(replace(s.gpsd, **leap), nmea_sentences=nmea.sentences))
+            self.outputs.append(GpsdServer(replace(s.gpsd, **leap), nmea_sentences=nmea.sentences,
+                                           nmea_no_fix=nmea.no_fix_sentences))
         if s.nmea.enabled:
             self.outputs.append(nmea)
         for out in self.outputs:
