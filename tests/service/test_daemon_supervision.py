@@ -94,3 +94,37 @@ def test_a_stopped_raw_log_is_told_to_the_journal_and_retried(tmp_path, caplog, 
         if daemon.rawlog is not None:
             daemon.rawlog.close()
         daemon.publisher.close()
+
+
+def test_status_says_why_a_sensor_link_is_not_open(tmp_path):
+    """A missing serial device and a UDP port another program holds both show as WAITING; the
+    status topic's link_error says which it is (the OS's words), and is null once open."""
+    import socket
+
+    from surveynav.service.status import status_message
+
+    settings = _settings(tmp_path, 18)
+    port = int(settings.imu.source.url.rsplit(":", 1)[1])
+    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    holder.bind(("127.0.0.1", port))
+
+    async def main():
+        daemon = Daemon(settings, engine=FakeEngine())
+        daemon._loop = asyncio.get_running_loop()
+        try:
+            daemon._start_sources()
+            held = status_message(daemon)["sensors"]
+            holder.close()
+            daemon.sources["imu"].link._retry_at = 0.0  # the backoff's retry due now
+            daemon.sources["imu"].link.read(1)
+            freed = status_message(daemon)["sensors"]
+        finally:
+            for src in daemon.sources.values():
+                src.close()
+            daemon.publisher.close()
+        return held, freed
+
+    held, freed = asyncio.run(main())
+    assert held["gnss"]["link"] == "WAITING" and "no-such-tty" in held["gnss"]["link_error"]
+    assert held["imu"]["link"] == "WAITING" and "Address already in use" in held["imu"]["link_error"]
+    assert freed["imu"]["link"] == "OPEN" and freed["imu"]["link_error"] is None

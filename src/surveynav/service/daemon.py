@@ -161,7 +161,8 @@ class Daemon:
         self._start_sources()
         if self.on_started is not None:
             self.on_started(self)
-        self.notifier.ready(f"{self.mode.mode.value}: waiting for sensors")
+        self.notifier.ready(f"{self.mode.mode.value}: waiting for "
+                            f"{', '.join(self.missing_sensors()) or 'the filter'}")
         log.info("surveynav running; publishing on %s", self.publisher.bound)
         status = asyncio.ensure_future(self._status_loop())
         try:
@@ -459,7 +460,9 @@ class Daemon:
     def _status_line(self) -> str:
         sol = self.pipeline.last_solution
         if sol is None:
-            return f"{self.mode.mode.value}: waiting for sensors / aligning"
+            missing = self.missing_sensors()
+            return (f"{self.mode.mode.value}: waiting for {', '.join(missing)}" if missing
+                    else f"{self.mode.mode.value}: aligning")
         return (f"{self.mode.mode.value} lat {math.degrees(sol.lat):.7f} lon "
                 f"{math.degrees(sol.lon):.7f} h {sol.h:.2f} m sigma_h "
                 f"{math.hypot(*sol.sigma_pos_ned[:2]):.2f} m")

@@ -33,6 +33,7 @@ def _sensor(name: str, pipe, daemon, now: float) -> dict:
         "bad_frames": ch.stats.bad_frames,
         "bytes": ch.stats.bytes,
         "link": getattr(getattr(src, "state", None), "value", "NONE"),
+        "link_error": _link_error(src),
         "reopens": getattr(getattr(src, "link", src), "reopens", 0) if src else 0,
         "last_age_s": None if h.last_arrival is None else round(now - h.last_arrival, 3),
     }
@@ -40,6 +41,14 @@ def _sensor(name: str, pipe, daemon, now: float) -> dict:
         f = pipe.last_fix
         out.update(fix_quality=int(f.quality), num_sats=f.num_sats, pdop=f.pdop, hdop=f.hdop)
     return out
+
+
+def _link_error(src) -> str | None:
+    """Why a sensor's device is not open (its last open or read failure), None while open."""
+    if src is None or getattr(getattr(src, "state", None), "value", None) == "OPEN":
+        return None
+    holder = src.link if hasattr(src, "link") else src  # StreamSource's Reopening, or CanSource
+    return getattr(holder, "last_error", None)
 
 
 def _corrections(daemon) -> dict:
