@@ -121,6 +121,42 @@ def test_log_info_summary_and_truncated_file(tmp_path):
     assert len(list(read_messages(cut))) == part["messages"]
 
 
+def test_log_info_tells_a_cut_tail_from_a_damaged_record_and_a_foreign_log(tmp_path, capsys):
+    """A crash cuts off less than a chunk; a record whose length was overwritten stops the
+    reading far from the end: `log info` says how much was left unread, and names a log whose
+    profile is not surveynav's."""
+    import struct
+
+    from surveynav import cli
+
+    path = _write_log(tmp_path)
+    whole = summarize(path)
+    assert whole["profile"] == "surveynav" and whole["unread_bytes"] == 0
+    data = bytearray(path.read_bytes())
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    assert summarize(cut)["unread_bytes"] < 2048 + 64  # within one chunk (chunk_bytes 2048)
+    ends = _chunk_ends(path)
+    second = ends[0]  # the record after the first chunk: its opcode, then its length
+    data[second + 1:second + 9] = struct.pack("<Q", 10**12)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(data)
+    got = summarize(bad)
+    assert got["unread_bytes"] > len(data) // 2 and got["messages"] < whole["messages"]
+    assert cli.main(["log", "info", str(bad)]) == 0
+    out = capsys.readouterr().out
+    assert f"reading stopped {got['unread_bytes']} bytes before the end" in out
+    from mcap.writer import Writer
+
+    foreign = tmp_path / "ros.mcap"
+    with open(foreign, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        w.finish()
+    assert cli.main(["log", "info", str(foreign)]) == 0
+    assert "profile     'ros2': not a surveynav log" in capsys.readouterr().out
+
+
 def _chunk_ends(path):
     """File offsets where each chunk record ends (its compressed records are its last field)."""
     from mcap.records import Chunk

@@ -21,8 +21,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _print(summary: dict) -> None:
     print(f"file        {summary['file']}")
-    print(f"complete    {'yes' if summary['complete'] else 'no (truncated: read up to the last chunk)'}")
+    unread = summary["unread_bytes"]
+    if unread:
+        state = (f"{'yes, but' if summary['complete'] else 'no:'} reading stopped {unread} bytes "
+                 f"before the end, at a record cut short or damaged (a crash cuts off less than "
+                 f"a chunk; more is damage), the rest unread")
+    elif summary["complete"]:
+        state = "yes"
+    else:
+        state = "no (truncated: read up to the last chunk)"
+    print(f"complete    {state}")
     print(f"size        {summary['size_bytes']} bytes")
+    if summary["profile"] != "surveynav":
+        print(f"profile     {summary['profile']!r}: not a surveynav log (channels are shown as "
+              f"found; process and smooth need surveynav's)")
     print(f"duration    {summary['duration_s']:.3f} s (host receive time)")
     if summary["gps_start_s"] is not None:
         print(f"GPS time    {summary['gps_start_s']:.3f} .. {summary['gps_end_s']:.3f} s")

@@ -75,7 +75,8 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     sizes: dict[str, int] = {}
     samples: dict[str, list[int]] = {}
     damaged: list[int] = []
-    for topic, encoding, data, log_ns in read_messages(path, damaged):
+    info: dict = {"profile": None, "stopped_at": None}
+    for topic, encoding, data, log_ns in read_messages(path, damaged, info):
         times.setdefault(topic, []).append(log_ns)
         sizes[topic] = sizes.get(topic, 0) + len(data)
         if encoding == RAW_ENCODING:
@@ -85,8 +86,13 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     t0 = min(all_t) if all_t else 0
     gps = [t for lst in samples.values() for t in lst]
     log_s = (max(all_t) - t0) / 1e9 if all_t else 0.0
+    size = path.stat().st_size
     return {
-        "file": str(path), "complete": _complete(path), "size_bytes": path.stat().st_size,
+        "file": str(path), "complete": _complete(path), "size_bytes": size,
+        "profile": info["profile"],
+        # bytes after the point where reading stopped: a crash's cut tail is under a chunk
+        # (chunk_kb), more is a damaged record whose length or kind cannot be trusted
+        "unread_bytes": 0 if info["stopped_at"] is None else max(0, size - info["stopped_at"]),
         "messages": len(all_t),
         "damaged_chunks": len(damaged),
         "duration_s": log_s,

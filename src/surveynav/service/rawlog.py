@@ -337,8 +337,8 @@ def check_mcap(path: str | Path) -> Path:
     return p
 
 
-def read_messages(path: str | Path, damaged: list[int] | None = None
-                  ) -> Iterator[tuple[str, str, bytes, int]]:
+def read_messages(path: str | Path, damaged: list[int] | None = None,
+                  info: dict | None = None) -> Iterator[tuple[str, str, bytes, int]]:
     """Every message of a log in file order as ``(topic, encoding, data, log_time_ns)``.
 
     Streams the file like ``mcap.reader.NonSeekingReader`` (so a file cut short by a crash is
@@ -347,9 +347,11 @@ def read_messages(path: str | Path, damaged: list[int] | None = None
     most of its time here otherwise. A chunk whose bytes were damaged (it does not decompress,
     or its records do not parse) is skipped, the messages it gave before the damage kept, and
     its start time appended to ``damaged`` (ns, 0 if unknown); reading goes on with the next.
+    ``info``, if given, gets ``profile`` (the header's) and ``stopped_at`` (the byte offset
+    where reading had to stop on a record it could not take, None if it read to the end).
     Not an MCAP file (no magic): DatasetError.
     """
-    from mcap.records import Channel, Chunk, Message
+    from mcap.records import Channel, Chunk, Header, Message
     from mcap.stream_reader import StreamReader
 
     check_mcap(path)
@@ -362,7 +364,11 @@ def read_messages(path: str | Path, damaged: list[int] | None = None
             except StopIteration:
                 return
             except (McapError, EOFError, struct.error, ValueError):
-                return  # truncated tail
+                if info is not None:  # a tail cut short, or a record damaged: no way past it
+                    info["stopped_at"] = fh.tell()
+                return
+            if isinstance(rec, Header) and info is not None:
+                info["profile"] = rec.profile
             if isinstance(rec, Chunk):
                 try:
                     yield from _chunk_messages(rec, channels)
