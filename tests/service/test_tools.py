@@ -243,3 +243,18 @@ def test_log_info_finds_a_gap_in_the_samples(tmp_path):
     imu = summarize(log.path)["channels"]["imu"]
     assert imu["samples"] == 200 and abs(imu["rate_hz"] - 200 / 2.49) < 1
     assert imu["gaps"] == [(0.99, 0.51)] and imu["time_base"] == "gps"
+
+
+def test_log_info_gaps_of_a_fast_receive_time_channel_and_of_a_bursty_one():
+    """A 100 Hz receive-time channel (solutions) has its gaps found at 5 periods (50 ms) and its
+    longest interval exact; a channel of bursts (a caster's frames) is judged by its bursts."""
+    from surveynav.service.loginfo import _channel
+
+    ms = 1_000_000
+    solution = [i * 10 * ms for i in range(100)] + [990 * ms + 120 * ms + i * 10 * ms for i in range(100)]
+    c = _channel(solution, 0, 1, None, None, 2.0)
+    assert c["gaps"] == [(0.99, 0.12)] and abs(c["longest_gap_s"] - 0.12) < 1e-9
+    bursts = [k * 1000 * ms + j * ms // 2 for k in range(20) if not 3 <= k < 9 for j in range(4)]
+    c = _channel(bursts, 0, 1, None, None, 20.0)
+    # 5 periods of the bursts (5 s), not of the frames (2.5 ms): the 6 missing seconds only
+    assert len(c["gaps"]) == 1 and c["gaps"][0] == (2.002, 6.998), c["gaps"]

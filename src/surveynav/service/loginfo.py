@@ -11,6 +11,9 @@ from .rawlog import RAW_ENCODING, decode_raw, read_messages
 _GAP_PERIODS = 5.0
 # Messages closer than this belong to one burst (an epoch's sentences, a caster's frames).
 _BURST_NS = 50_000_000
+# A receive-time channel whose median interval is below this comes in bursts (a caster's frames
+# in one read): its period for the gap limit is then that of the bursts
+_BURSTY_NS = 5_000_000
 # A receive-time channel spread over less than this share of the log came in one burst (the
 # simulator's truth, written ahead): its rate is counted over the whole log instead.
 _BURSTY_SHARE = 0.1
@@ -27,10 +30,16 @@ def _complete(path: Path) -> bool:
         return False
 
 
-def _gaps(times_ns: list[int], t0_ns: int, gap_s: float | None) -> tuple[list, float]:
+def _gaps(times_ns: list[int], t0_ns: int, gap_s: float | None,
+          period_from: list[int] | None = None) -> tuple[list, float]:
+    """Silences longer than ``gap_s`` (default: 5 median periods; the period from
+    ``period_from``, a receive-time channel's bursts, where the messages come in bursts and
+    their intervals would make the median tiny) and the longest interval, over ``times_ns``."""
     if len(times_ns) < 3:
         return [], 0.0
     dts = sorted(b - a for a, b in zip(times_ns, times_ns[1:]))
+    if period_from is not None and len(period_from) >= 3 and dts[len(dts) // 2] < _BURSTY_NS:
+        dts = sorted(b - a for a, b in zip(period_from, period_from[1:]))
     limit = gap_s * 1e9 if gap_s is not None else max(_GAP_PERIODS * dts[len(dts) // 2], 1e6)
     gaps, longest = [], 0.0
     for a, b in zip(times_ns, times_ns[1:]):
@@ -57,7 +66,7 @@ def _channel(times: list[int], t0: int, size: int, samples: list[int] | None,
     ts = sorted(samples) if samples else sorted(times)
     base = ts[0] if samples else t0
     span = (ts[-1] - ts[0]) / 1e9
-    gaps, longest = _gaps(ts if samples else _bursts(ts), base, gap_s)
+    gaps, longest = _gaps(ts, base, gap_s, None if samples else _bursts(ts))
     if not samples and span < _BURSTY_SHARE * log_s:
         rate = len(ts) / log_s if log_s > 0 else 0.0
     else:
