@@ -258,3 +258,19 @@ def test_log_info_gaps_of_a_fast_receive_time_channel_and_of_a_bursty_one():
     c = _channel(bursts, 0, 1, None, None, 20.0)
     # 5 periods of the bursts (5 s), not of the frames (2.5 ms): the 6 missing seconds only
     assert len(c["gaps"]) == 1 and c["gaps"][0] == (2.002, 6.998), c["gaps"]
+
+
+def test_log_info_lists_configured_sensors_that_never_delivered(tmp_path):
+    """A run whose config set up a GNSS receiver and a wheel that never sent anything: they are
+    in the table with 0 messages (from the log's replay recipe), not left out."""
+    log = RawLog(LogSettings(tmp_path, chunk_bytes=2048),
+                 metadata={"surveynav.replay": {"recipe": json.dumps(
+                     {"imu": {}, "gnss": {}, "wheel": {}, "engine": {}})}})
+    log.start()
+    for i in range(50):
+        log.write_raw("imu", i * 10_000_000, [(100.0 + i * 0.01, RawFlag.NONE)], b"x" * 30)
+    log.close()
+    ch = summarize(log.path)["channels"]
+    assert ch["imu"]["messages"] == 50
+    assert ch["gnss"]["messages"] == 0 and ch["wheel"]["messages"] == 0
+    assert ch["wheel"]["samples"] == 0 and "engine" not in ch

@@ -96,6 +96,11 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     gps = [t for lst in samples.values() for t in lst]
     log_s = (max(all_t) - t0) / 1e9 if all_t else 0.0
     size = path.stat().st_size
+    channels = {name: _channel(times[name], t0, sizes[name], samples.get(name), gap_s, log_s)
+                for name in sorted(times)}
+    for name in _configured_sensors(info.get("metadata", {})):  # configured, never heard
+        channels.setdefault(name, {"messages": 0, "bytes": 0, "rate_hz": 0.0, "gaps": [],
+                                   "longest_gap_s": 0.0, "time_base": "gps", "samples": 0})
     return {
         "file": str(path), "complete": _complete(path), "size_bytes": size,
         "profile": info["profile"],
@@ -107,6 +112,18 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
         "duration_s": log_s,
         "gps_start_s": min(gps) / 1e9 if gps else None,
         "gps_end_s": max(gps) / 1e9 if gps else None,
-        "channels": {name: _channel(times[name], t0, sizes[name], samples.get(name), gap_s, log_s)
-                     for name in sorted(times)},
+        "channels": dict(sorted(channels.items())),
     }
+
+
+def _configured_sensors(metadata: dict) -> list[str]:
+    """The sensor channels the run's config set up (its replay recipe), [] if it is unreadable."""
+    import json
+
+    from .recipe import REPLAY_KEY
+
+    try:
+        recipe = json.loads(metadata[REPLAY_KEY]["recipe"])
+    except (KeyError, TypeError, ValueError):
+        return []
+    return [name for name in ("imu", "gnss", "wheel") if name in recipe]

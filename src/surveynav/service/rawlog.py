@@ -347,11 +347,12 @@ def read_messages(path: str | Path, damaged: list[int] | None = None,
     most of its time here otherwise. A chunk whose bytes were damaged (it does not decompress,
     or its records do not parse) is skipped, the messages it gave before the damage kept, and
     its start time appended to ``damaged`` (ns, 0 if unknown); reading goes on with the next.
-    ``info``, if given, gets ``profile`` (the header's) and ``stopped_at`` (the byte offset
-    where reading had to stop on a record it could not take, None if it read to the end).
+    ``info``, if given, gets ``profile`` (the header's), ``stopped_at`` (the byte offset
+    where reading had to stop on a record it could not take, None if it read to the end) and
+    ``metadata`` (name -> the metadata record's dict, as read).
     Not an MCAP file (no magic): DatasetError.
     """
-    from mcap.records import Channel, Chunk, Header, Message
+    from mcap.records import Channel, Chunk, Header, Message, Metadata
     from mcap.stream_reader import StreamReader
 
     check_mcap(path)
@@ -367,8 +368,11 @@ def read_messages(path: str | Path, damaged: list[int] | None = None,
                 if info is not None:  # a tail cut short, or a record damaged: no way past it
                     info["stopped_at"] = fh.tell()
                 return
-            if isinstance(rec, Header) and info is not None:
-                info["profile"] = rec.profile
+            if info is not None:
+                if isinstance(rec, Header):
+                    info["profile"] = rec.profile
+                elif isinstance(rec, Metadata):
+                    info.setdefault("metadata", {})[rec.name] = dict(rec.metadata)
             if isinstance(rec, Chunk):
                 try:
                     yield from _chunk_messages(rec, channels)
