@@ -44,3 +44,21 @@ def test_imu_picks_the_config_and_a_contradicting_config_is_refused(tmp_path):
     assert demo_config(None, own) == own and demo_config("xsens", own) == own
     with pytest.raises(ValueError, match="--imu kvh"):
         demo_config("kvh", own)
+
+
+def test_a_duration_shorter_than_the_alignment_is_warned(monkeypatch, capsys):
+    """`demo --duration 15` would end inside the 15 s alignment: said before it starts, with
+    the key it comes from (the run itself is stood in for: this checks the warning only)."""
+    from types import SimpleNamespace
+
+    from surveynav import cli
+    import surveynav.service.demo as demo_service
+
+    plans = []
+    monkeypatch.setattr(demo_service, "run_demo_sync",
+                        lambda config, plan, live, out: plans.append(plan) or SimpleNamespace(exit_code=0))
+    assert cli.main(["demo", "--duration", "15", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "aligns for 15 s (demo.toml [filter] align_s)" in err and "at least 25 s" in err
+    assert cli.main(["demo", "--duration", "60", "--quiet"]) == 0
+    assert "aligns" not in capsys.readouterr().err and [p.duration_s for p in plans] == [15, 60]

@@ -37,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = DESCRIPTION
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument("--duration", type=positive_seconds, default=60.0, metavar="S",
-                        help="seconds of driving to play (default %(default)s)")
+                        help="seconds of driving to play (default %(default)s; the first ~20 s "
+                             "are the sensors' start and the static alignment)")
     parser.add_argument("--imu", choices=tuple(IMU_CONFIGS), default=None,
                         help="which IMU the stand-ins play, by picking its demo config "
                              "(default ch10: config/demo.toml)")
@@ -74,6 +75,14 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"surveynav demo: {exc}", file=sys.stderr)
         return 2
+    from ..settings import load_settings
+
+    align_s = load_settings(config).engine.align_s
+    if args.duration <= align_s + 5.0:
+        print(f"surveynav demo: warning: --duration {args.duration:g} s: the daemon aligns for "
+              f"{align_s:g} s ({config.name} [filter] align_s) after its sensors start, so "
+              f"there may be no solution to show; give at least {align_s + 10.0:g} s",
+              file=sys.stderr)
     plan = DemoPlan(duration_s=args.duration, seed=args.seed, start_offset_s=args.start_offset)
     result = run_demo_sync(config, plan, live=not args.quiet, out=sys.stdout)
     return result.exit_code
