@@ -57,6 +57,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["run"] and "--check" not in argv:  # the daemon: a stop signal from now on is
+        from .commands.run import catch_early_signals  # a clean stop, not a traceback
+
+        catch_early_signals()
     # Only the chosen subcommand's module is imported, unless the user asks for the overview.
     only = argv[0] if argv and argv[0] in COMMANDS else None
     parser = build_parser(only)

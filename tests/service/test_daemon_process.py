@@ -116,15 +116,17 @@ def test_signal_finishes_the_log_and_exits_0(tmp_path, sig):
     assert info["channels"]["imu"]["messages"] >= 50
 
 
-@pytest.mark.parametrize("delay_s", [0.25, 0.6])
-def test_a_signal_during_start_up_exits_0(tmp_path, delay_s):
+@pytest.mark.parametrize("delay_s,sig", [(0.25, signal.SIGTERM), (0.6, signal.SIGTERM),
+                                         (0.12, signal.SIGINT)])
+def test_a_signal_during_start_up_exits_0(tmp_path, delay_s, sig):
     """SIGTERM while the interpreter loads the libraries or the daemon is being built: exit 0,
-    not death by the signal (-15)."""
+    not death by the signal (-15); Ctrl-C right after Enter: 0, not a KeyboardInterrupt
+    traceback (130)."""
     config, _udp, _endpoint = _config(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "surveynav.cli", "run", "--config", str(config)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(delay_s)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     try:
         rc = proc.wait(timeout=10)
     finally:

@@ -67,14 +67,26 @@ def load_referenced_files(settings) -> None:
         load_credentials(c.credentials_file)
 
 
+_EARLY: list[int] | None = None  # signals noted before the daemon's own handlers were in place
+
+
+def catch_early_signals() -> list[int]:
+    """Note SIGTERM/SIGINT instead of dying of them (exit -15, or a KeyboardInterrupt
+    traceback) while the libraries load, a few hundred ms; the daemon then stops cleanly with 0.
+    ``cli.main`` calls it first thing for ``run``, so that only the interpreter's own start-up
+    is left uncovered; idempotent."""
+    global _EARLY
+    if _EARLY is None:
+        _EARLY = []
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda signum, _frame: _EARLY.append(signum))
+    return _EARLY
+
+
 def run(args: argparse.Namespace) -> int:
     if args.check:
         return check(args.config)
-    # SIGTERM/SIGINT while the libraries load (a few hundred ms) would kill the process with the
-    # signal (exit -15) or a KeyboardInterrupt: note them instead, and stop cleanly with 0.
-    early: list[int] = []
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda signum, _frame: early.append(signum))
+    early = catch_early_signals()
     from ..service.daemon import Daemon, run_daemon
     from ..settings import load_settings
 
