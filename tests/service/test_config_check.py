@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 from surveynav import cli
-from surveynav.service.config_check import check_lines
+from surveynav.commands.config_check import check_lines
 from surveynav.settings import load_settings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -55,7 +55,7 @@ def test_a_valid_config_is_described_and_absent_devices_are_warned(tmp_path, cap
     out = capsys.readouterr().out
     assert out.startswith(f"{absent}: valid\n")
     assert "warning: /dev/surveynav-no-such-tty is not there now" in out
-    assert f"warning: {tmp_path / 'afile'} is not a folder: no raw log" in out
+    assert f"{tmp_path / 'afile'} is a file, not a folder: no raw log" in out
     assert out.rstrip().endswith("3 warning(s)")  # gnss, wheel, log
     for part in ("imu", "gnss", "corrections", "wheel", "pps", "initial", "filter", "publish",
                  "gpsd", "nmea", "log"):
@@ -90,11 +90,11 @@ def test_an_unwritable_log_folder_is_warned(tmp_path, monkeypatch):
         asked.append(Path(path))
         return Path(path) != locked
 
-    monkeypatch.setattr("surveynav.service.config_check.os.access", access)
+    monkeypatch.setattr("surveynav.commands.argtypes.os.access", access)
     lines = {x.part: x for x in check_lines(load_settings(
         _config(tmp_path, "/dev/null", str(locked / "logs" / "run"))))}
     assert asked == [locked]
-    assert lines["log"].warning.startswith(f"cannot write in {locked} as this user")
+    assert f"cannot write in {locked} (permission denied): no raw log" in lines["log"].warning
 
 
 def _with(tmp_path: Path, extra: str) -> Path:

@@ -45,7 +45,7 @@ def pps_source_for(settings):
 
 def check(path: str) -> int:
     """``--check``: load (errors are raised, exit 2), then print the config's parts."""
-    from ..service.config_check import check_lines, format_check
+    from .config_check import check_lines, format_check
     from ..settings import load_settings
 
     settings = load_settings(path)

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from pathlib import Path
 from urllib.parse import urlsplit
 
 from ..nav.engine_config import EngineConfig
 from ..settings import Settings
+from .argtypes import OutputPathError, check_output_dir
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,17 +46,12 @@ def _can_warning(interface: str, channel: str) -> str | None:
 
 
 def _log_warning(directory: Path) -> str | None:
-    """Whether the daemon could create and write files in ``directory`` (created if missing)."""
-    probe = directory
-    while not probe.exists():  # the first existing ancestor must let us create the rest
-        if probe.parent == probe:
-            break
-        probe = probe.parent
-    if not probe.is_dir():
-        return f"{probe} is not a folder: no raw log (navigation goes on)"
-    if not os.access(probe, os.W_OK | os.X_OK):
-        return (f"cannot write in {probe} as this user: no raw log (navigation goes on; the "
-                f"service's tmpfiles entry creates its log directory)")
+    """Whether the daemon could create and write files in ``directory`` (created if missing):
+    the check the offline commands make of an output folder."""
+    try:
+        check_output_dir(directory)
+    except OutputPathError as exc:
+        return f"{exc}: no raw log (navigation goes on; the service's tmpfiles entry creates its log directory)"
     return None
 
 
