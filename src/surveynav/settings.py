@@ -302,13 +302,18 @@ def _publish(s: TomlSection) -> PublishSettings:
                           s.float("solution_rate_hz", 0.0, min=0.0, max=2000.0),
                           s.float("status_rate_hz", 1.0, positive=True, max=100.0),
                           _path(s, keys) if keys else None)
-    from .service.publisher import is_loopback_endpoint  # no zmq import at module level
+    from .service.publisher import is_loopback_endpoint, server_key_files  # no zmq import here
 
     if not is_loopback_endpoint(out.endpoint) and out.curve_key_dir is None:
         raise s.error("endpoint", out.endpoint,
                       "binding beyond loopback requires curve_key_dir (CURVE authentication)")
-    if out.curve_key_dir is not None and not (out.curve_key_dir / "server.key_secret").is_file():
-        raise s.error("curve_key_dir", keys, "no server.key_secret in it")
+    if out.curve_key_dir is not None:
+        secret, authorized = server_key_files(out.curve_key_dir)
+        if not secret.is_file():
+            raise s.error("curve_key_dir", keys, f"no {secret.name} in it")
+        if not authorized.is_dir():
+            raise s.error("curve_key_dir", keys, f"no {authorized.name}/ folder of client keys "
+                          "in it (an unknown subscriber would get nothing, and neither would any)")
     s.finish()
     return out
 
@@ -371,6 +376,11 @@ def engine_config(filt: TomlSection, overrides: dict) -> EngineConfig:
     for name, value, reason in invalid_fields(cfg):
         raise filt.error(name, value, reason)
     return cfg
+
+
+#: EngineConfig fields that come from the sensor sections, not [filter] (_sensor_overrides)
+SENSOR_FIELDS = frozenset({"use_vms", "odometer_kind", "gnss_lever_arm_b", "vms_lever_arm_b",
+                           "pulses_per_rev", "wheel_circumference_m"})
 
 
 def _sensor_overrides(gnss: TomlSection | None, wheel: TomlSection | None,

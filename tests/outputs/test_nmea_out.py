@@ -240,6 +240,63 @@ def test_a_serial_port_absent_or_pulled_out_is_reopened_with_backoff(tmp_path):
         os.close(slave)
 
 
+class _FakePort:
+    """A pyserial port that takes at most ``per_write`` bytes a call, or fails when told."""
+
+    def __init__(self, per_write: int) -> None:
+        self.per_write, self.got, self.broken = per_write, bytearray(), False
+
+    def write(self, data: bytes) -> int:
+        if self.broken:
+            raise OSError(5, "Input/output error")
+        self.got += data[: self.per_write]
+        return min(len(data), self.per_write)
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_reopened_serial_port_never_gets_the_old_ports_rest_of_a_sentence(monkeypatch):
+    """A sentence cut by a short write on one port is finished on that port, never on the next
+    one after a reopen; and a port opened late keeps the rest of its own cut sentence."""
+    import serial
+
+    from surveynav.outputs.nmea_out import SerialSink
+
+    ports, absent = [], [True]
+
+    def serial_for_url(url, **kw):
+        if absent[0]:
+            raise serial.SerialException(f"could not open port {url}")
+        ports.append(_FakePort(per_write=100))
+        return ports[-1]
+
+    monkeypatch.setattr(serial, "serial_for_url", serial_for_url)
+    now = [0.0]
+    output = NmeaOutput(NmeaConfig(enabled=True, port=None, rate_hz=20.0))
+    sink = SerialSink("/dev/ttyNMEA", 115200, clock=lambda: now[0])
+    output._sinks.append(sink)
+
+    def epoch(k):
+        output.publish(make_solution(T0 + k), make_fix(T0 + k))
+
+    absent[0] = False
+    now[0] = 1.0
+    epoch(0)  # opened late, within this epoch; cut after 100 bytes (inside the 2nd sentence)
+    epoch(1)  # the rest of that sentence first, then epoch 1 (cut again)
+    first = ports[0]
+    whole = bytes(first.got).split(b"\r\n")[:-1]  # the last one may still be cut
+    assert len(whole) >= 2 and all(_parse(ln + b"\r\n") for ln in whole), bytes(first.got)
+    epoch(2)  # cut again on the first port...
+    first.broken = True
+    epoch(3)  # ...which then fails: closed, retry in 0.5 s
+    now[0] += 1.0
+    epoch(4)  # reopened: the first port's rest is dropped, the new port starts at a sentence
+    second = ports[1]
+    assert second.got.startswith(b"$GNGGA"), bytes(second.got[:40])
+    assert all(_parse(ln + b"\r\n") for ln in bytes(second.got).split(b"\r\n")[:-1])
+
+
 def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
     """Run our NMEA into Debian's gpsd on a pty and return gpsd's TPVs and what we published."""
     master, slave = pty.openpty()

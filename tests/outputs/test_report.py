@@ -62,7 +62,8 @@ def test_summary_rows_label_every_figure_once():
     sols, truth, _ = loop()
     metrics = {"solutions": len(sols), "imu_samples": 60000, "duration_s": 600.0,
                "motion_start_t": 345612.5, "horizontal_rms_m": 0.9, "cep50_m": None,
-               "wall_s": 1.5, "realtime_factor": 400.0, "outages": [], "mode_fraction": {}}
+               "wall_s": 1.5, "realtime_factor": 400.0, "outages": [], "mode_fraction": {},
+               "outage_max_horizontal_rms_m": 0.0}  # what evaluate gives without windows
     inp = ReportInput(sols, truth=truth, outages=[(T0 + 200, T0 + 320)], metrics=metrics)
     rows = dict(summary_rows(inp, series(inp)))
     assert len(rows) == len(summary_rows(inp, series(inp)))  # no label twice
@@ -73,6 +74,11 @@ def test_summary_rows_label_every_figure_once():
     assert rows["spans not DGPS-aided"] == "1" and rows["longest span not DGPS-aided (s)"] == "120.0"
     assert rows["requested outage / INS/VMS windows"] == "1"
     assert not any("_" in label for label in rows)  # no raw JSON key
+    assert not any(label.startswith("windows:") for label in rows)  # none asked for: no figure
+    with_windows = replace(inp, metrics=metrics | {"outages": [{"start_s": 200.0, "end_s": 320.0}],
+                                                   "outage_max_horizontal_rms_m": 2.9})
+    assert dict(summary_rows(with_windows, series(inp)))[
+        "windows: rms of max horizontal error (m)"] == "2.900"
     # a span in the data that no window asked for is counted all the same
     rows = dict(summary_rows(replace(inp, outages=()), series(inp)))
     assert rows["spans not DGPS-aided"] == "1" and "requested outage / INS/VMS windows" not in rows

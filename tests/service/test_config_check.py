@@ -113,8 +113,14 @@ def test_check_parses_the_files_the_config_points_at(tmp_path, capsys):
          f"{tmp_path / 'bad.dbc'}: cannot read the DBC"),
         (wheel.replace(f"{ROOT}/drivers/ins-1553.toml", str(tmp_path / "map.toml")),
          f"{tmp_path / 'map.toml'}: key 'message': required key is missing"),
-        (wheel.replace("wheel-encoder.dbc", "vehicle-vw-example.dbc"),
-         "key 'wheel.message' = 'WheelEncoder': no such message (DBC "),
+        (wheel.replace("wheel-encoder.dbc", "vehicle-vw-example.dbc"),  # no message named
+         "key 'wheel.dbc' = '" + f"{ROOT}/drivers/vehicle-vw-example.dbc" + "': no such message "
+         "'WheelEncoder' of the default encoder in it"),
+        (wheel.replace("wheel-encoder.dbc", "vehicle-vw-example.dbc").replace(
+            'channel = "surveynav-no-such-can"',
+            'channel = "x"\nmessage = "WheelPulses"\nsignals = ["Pulses_RL", "Pulses_RR"]\n'
+            'direction_signal = "Nope"'),
+         "key 'wheel.direction_signal' = 'Nope': no such signal in WheelPulses (DBC "),
         (wheel + f'[corrections]\nenabled = true\ncaster = "ntrip://127.0.0.1:2101/M"\n'
                  f'credentials_file = "{tmp_path / "creds"}"\n',
          "expected one line 'user:password'"),

@@ -215,6 +215,12 @@ enabled = false
         assert f"key 'outputs.{section}.port' = {port}: cannot listen on 127.0.0.1:{port}" in err, err
         assert str(path) in err
         assert not list((tmp_path / f"logs-{section}").glob("*.mcap"))
+    # an address this host does not have: the bind key is named
+    path = tmp_path / "gpsd.toml"
+    path.write_text(path.read_text().replace("[outputs.gpsd]\nenabled = true\n",
+                                             '[outputs.gpsd]\nenabled = true\nbind = "192.0.2.1"\n'))
+    assert cli.main(["run", "--config", str(path), "--duration", "2"]) == 2
+    assert "key 'outputs.gpsd.bind' = '192.0.2.1': cannot listen on 192.0.2.1:" in capsys.readouterr().err
 
 
 def test_without_a_solution_the_outputs_say_no_fix(tmp_path):

@@ -60,5 +60,7 @@ def test_a_duration_shorter_than_the_alignment_is_warned(monkeypatch, capsys):
     assert cli.main(["demo", "--duration", "15", "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "aligns for 15 s (demo.toml [filter] align_s)" in err and "at least 25 s" in err
+    assert cli.main(["demo", "--duration", "22", "--quiet"]) == 0  # under the advised 25 s
+    assert "give at least 25 s" in capsys.readouterr().err
     assert cli.main(["demo", "--duration", "60", "--quiet"]) == 0
-    assert "aligns" not in capsys.readouterr().err and [p.duration_s for p in plans] == [15, 60]
+    assert "aligns" not in capsys.readouterr().err and [p.duration_s for p in plans] == [15, 22, 60]

@@ -30,6 +30,9 @@ def test_example_sets_every_filter_field_it_may():
     text = EXAMPLE.read_text()
     from_sensors = {"odometer_kind", "pulses_per_rev", "wheel_circumference_m", "vms_lever_arm_b",
                     "use_vms", "gnss_lever_arm_b"}
+    from surveynav.settings import SENSOR_FIELDS  # what `run --check` leaves out of [filter]
+
+    assert SENSOR_FIELDS == from_sensors
     import dataclasses
     for f in dataclasses.fields(EngineConfig):
         if f.name not in from_sensors:

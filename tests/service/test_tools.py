@@ -146,6 +146,16 @@ def test_log_info_tells_a_cut_tail_from_a_damaged_record_and_a_foreign_log(tmp_p
     assert cli.main(["log", "info", str(bad)]) == 0
     out = capsys.readouterr().out
     assert f"reading stopped {got['unread_bytes']} bytes before the end" in out
+    # a plausible length (the record seems to end just before the file does): the streaming
+    # read steps over chunks without an error; the summary's own count tells
+    data[second + 1:second + 9] = struct.pack("<Q", len(data) - second - 20)
+    bad.write_bytes(data)
+    got = summarize(bad)
+    assert got["summary_messages"] == whole["messages"] > got["messages"]
+    assert whole["summary_messages"] == whole["messages"]
+    assert cli.main(["log", "info", str(bad)]) == 0
+    assert (f"read {got['messages']} of the {whole['messages']} messages the file's summary lists"
+            in capsys.readouterr().out)
     from mcap.writer import Writer
 
     foreign = tmp_path / "ros.mcap"
@@ -254,6 +264,9 @@ def test_log_info_gaps_of_a_fast_receive_time_channel_and_of_a_bursty_one():
     solution = [i * 10 * ms for i in range(100)] + [990 * ms + 120 * ms + i * 10 * ms for i in range(100)]
     c = _channel(solution, 0, 1, None, None, 2.0)
     assert c["gaps"] == [(0.99, 0.12)] and abs(c["longest_gap_s"] - 0.12) < 1e-9
+    fast = [i * ms for i in range(500)] + [499 * ms + 200 * ms + i * ms for i in range(500)]  # 1 kHz
+    c = _channel(fast, 0, 1, None, None, 1.2)
+    assert c["gaps"] == [(0.499, 0.2)], c["gaps"]
     bursts = [k * 1000 * ms + j * ms // 2 for k in range(20) if not 3 <= k < 9 for j in range(4)]
     c = _channel(bursts, 0, 1, None, None, 20.0)
     # 5 periods of the bursts (5 s), not of the frames (2.5 ms): the 6 missing seconds only

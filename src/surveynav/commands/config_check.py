@@ -15,7 +15,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from ..nav.engine_config import EngineConfig
-from ..settings import Settings
+from ..settings import SENSOR_FIELDS, Settings
 from .argtypes import OutputPathError, check_output_dir
 
 
@@ -108,15 +108,18 @@ def check_lines(settings: Settings) -> list[Line]:
         lines.append(Line("wheel", f"CAN {w.interface} {w.channel}, DBC {w.dbc}, {w.rate_hz:g} Hz",
                           _can_warning(w.interface, w.channel)))
     p = s.pps
-    lines.append(Line("pps", p.source.value + (f" {p.device}" if p.device else ""),
-                      _device_warning(Path(p.device)) if p.device.startswith("/dev/") else None))
+    if p.source.value in ("serial_dcd", "kernel"):  # the sources that open a device
+        lines.append(Line("pps", f"{p.source.value} {p.device}", _device_warning(Path(p.device))))
+    else:
+        lines.append(Line("pps", p.source.value))
     init = s.initial
     lines.append(Line("initial", "static alignment" if init.mode.value == "align" else
                       f"given state at {init.lat_deg:.7f} deg, {init.lon_deg:.7f} deg, "
                       f"{init.h_m:.2f} m, heading {init.heading_deg:.2f} deg"))
     default = EngineConfig()
     changed = [f"{f.name} = {getattr(s.engine, f.name)!r}" for f in dataclasses.fields(EngineConfig)
-               if not _same(getattr(s.engine, f.name), getattr(default, f.name))]
+               if f.name not in SENSOR_FIELDS
+               and not _same(getattr(s.engine, f.name), getattr(default, f.name))]
     lines.append(Line("filter", f"{len(changed)} setting(s) differ from the defaults"
                       + (": " + ", ".join(changed) if changed else "")))
     pub = s.publish
@@ -135,7 +138,7 @@ def check_lines(settings: Settings) -> list[Line]:
         lines.append(Line("nmea", f"{', '.join(n.sentences)} at {n.rate_hz:g} Hz on "
                           + " and ".join(where),
                           _device_warning(Path(n.serial_device)) if n.serial_device
-                          and n.serial_device.startswith("/dev/") else None))
+                          and "://" not in n.serial_device else None))
     else:
         lines.append(Line("nmea", "off"))
     log = s.log

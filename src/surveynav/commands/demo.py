@@ -78,10 +78,11 @@ def run(args: argparse.Namespace) -> int:
     from ..settings import load_settings
 
     align_s = load_settings(config).engine.align_s
-    if args.duration <= align_s + 5.0:
+    least = align_s + 10.0  # the sensors' start, the alignment, then a few solutions
+    if args.duration < least:
         print(f"surveynav demo: warning: --duration {args.duration:g} s: the daemon aligns for "
               f"{align_s:g} s ({config.name} [filter] align_s) after its sensors start, so "
-              f"there may be no solution to show; give at least {align_s + 10.0:g} s",
+              f"there may be little or no solution to show; give at least {least:g} s",
               file=sys.stderr)
     plan = DemoPlan(duration_s=args.duration, seed=args.seed, start_offset_s=args.start_offset)
     result = run_demo_sync(config, plan, live=not args.quiet, out=sys.stdout)

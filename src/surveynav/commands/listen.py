@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     except zmq.ZMQError as exc:
         raise ConfigError("<command line>", "--endpoint", args.endpoint,
                           f"{exc} (a ZeroMQ endpoint such as tcp://127.0.0.1:5557)") from None
-    n = skipped = 0
+    n = 0
     noted: set[str] = set()
     try:
         while args.count == 0 or n < args.count:
@@ -103,7 +103,6 @@ def run(args: argparse.Namespace) -> int:
                 sock.poll()  # wait on, silently, until something comes
             got = _decode(sock.recv_multipart())
             if isinstance(got, str):
-                skipped += 1
                 if got not in noted:  # once per kind: a foreign publisher may send many
                     noted.add(got)
                     print(f"surveynav listen: skipped a message from {args.endpoint}: {got}",

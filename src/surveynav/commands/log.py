@@ -39,6 +39,10 @@ def _print(summary: dict) -> None:
     if summary["gps_start_s"] is not None:
         print(f"GPS time    {summary['gps_start_s']:.3f} .. {summary['gps_end_s']:.3f} s")
     print(f"messages    {summary['messages']}")
+    listed = summary["summary_messages"]
+    if listed is not None and listed > summary["messages"]:
+        print(f"damaged     read {summary['messages']} of the {listed} messages the file's "
+              f"summary lists: records were damaged in place (`mcap recover` may save more)")
     if summary["damaged_chunks"]:
         print(f"damaged     {summary['damaged_chunks']} chunk(s) unreadable and skipped "
               f"(their messages are missing from the figures below)")

@@ -186,7 +186,7 @@ class GpsdServer:
         """No solution to give (aligning, or none for a while): ``TPV`` mode 1 to watching JSON
         clients, the no-fix NMEA to NMEA ones, as gpsd does for a receiver without a fix, so that
         a client can tell "no fix yet" from a broken link. ``t``: GPS s now, None if unknown.
-        The daemon calls it about once a second."""
+        The daemon calls it at its status rate (1 Hz by default), not through ``rate_hz``."""
         cfg = self.config
         when = {"week": cfg.gps_week, "leap_seconds": cfg.leap_seconds}
         latest = self._latest

@@ -79,6 +79,13 @@ class NmeaConfig:
             geoid_separation_m=section.float("geoid_separation_m", None, min=-200.0, max=200.0),
             gps_week=section.int("gps_week", 0, min=0),
         )
+        if cfg.enabled and cfg.serial_device is not None:
+            import serial  # pyserial's own check of a URL (socket://, rfc2217://...), no open
+
+            try:
+                serial.serial_for_url(cfg.serial_device, do_not_open=True)
+            except ValueError as exc:
+                raise section.error("serial_device", cfg.serial_device, str(exc)) from None
         section.finish()
         return cfg
 
@@ -206,16 +213,19 @@ class SerialSink:
         self._retry_at = self._clock() + self._delay
         self._delay = min(2.0 * self._delay, self.RETRY_MAX_S)
 
+    def ensure_open(self) -> None:
+        """Open the port again if it is closed and its retry is due. The writer calls it before
+        an epoch, not :meth:`write` itself: a rest of a sentence cut on the old port must be
+        dropped before anything goes to the new one (``opened`` tells)."""
+        if self._port is None and self._clock() >= self._retry_at:
+            self._open()
+
     def write(self, data: bytes) -> int:
         # write_timeout=0 makes pyserial write what the driver takes and return that count.
         import serial
 
         if self._port is None:
-            if self._clock() < self._retry_at:
-                return 0
-            self._open()
-            if self._port is None:
-                return 0
+            return 0
         try:
             return self._port.write(data) or 0
         except (OSError, serial.SerialException) as exc:
@@ -331,6 +341,9 @@ class NmeaOutput:
         rate) without ever cutting a sentence: the rest of a sentence cut by a short write is
         kept and written first next time; the whole sentences after it are dropped (stale by
         then), and so is a new epoch while such a rest is still waiting (``stats.dropped``)."""
+        ensure_open = getattr(sink, "ensure_open", None)  # a SerialSink: reopen, if due, first
+        if ensure_open is not None:
+            ensure_open()
         tail = self._tails.get(i, b"")
         opened = getattr(sink, "opened", None)  # a reopened port: the rest is not its sentence
         if opened is not None and self._opened.get(i, opened) != opened:

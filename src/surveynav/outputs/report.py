@@ -280,7 +280,10 @@ def summary_rows(inp: ReportInput, s: Series) -> list[tuple[str, str]]:
     if s.h_error is not None:
         rows.append(("horizontal error rms (m)", f"{float(np.sqrt(np.mean(s.h_error**2))):.3f}"))
         rows.append(("horizontal error max (m)", f"{float(np.max(s.h_error)):.3f}"))
+    windows = bool(inp.metrics.get("outages"))
     for key, (label, fmt) in METRIC_ROWS.items():
+        if key.startswith("outage_") and not windows:  # 0.0 there means no window, not no error
+            continue
         value = inp.metrics.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             rows.append((label, fmt.format(int(value) if "d" in fmt else float(value))))

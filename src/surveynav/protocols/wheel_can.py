@@ -91,8 +91,10 @@ class WheelCanParser:
         for key, name in (("signals", n) for n in config.signals):
             if name not in names:
                 raise ConfigError(source, key, name, f"no such signal in {config.message}")
-        for key in ("direction", "rolling_counter", "status"):
-            name = getattr(config, key)
+        # named by their config keys (config_from_toml), which is where a user fixes them
+        for key, attr in (("direction_signal", "direction"),
+                          ("rolling_counter_signal", "rolling_counter"), ("status_signal", "status")):
+            name = getattr(config, attr)
             if name is not None and name not in names:
                 raise ConfigError(source, key, name, f"no such signal in {config.message}")
         if not config.signals:

@@ -10,6 +10,7 @@ the loop, the MCAP log is finished and :meth:`Daemon.run` returns 0 well within 
 from __future__ import annotations
 
 import asyncio
+import errno
 import gc
 import logging
 import math
@@ -155,7 +156,13 @@ class Daemon:
                 pass  # not the main thread (tests run the daemon in a thread)
         if self.stop_requested is not None and self.stop_requested():
             self.stop()  # a signal came while the daemon was being built: start and stop at once
-        await self._start_outputs()  # first: a port taken stops start-up before a log is begun
+        try:
+            await self._start_outputs()  # first: a port taken stops start-up before a log is begun
+        except ConfigError:
+            for out in self.outputs:  # those that did start, and the ZeroMQ socket: let go
+                await out.close()
+            self.publisher.close()
+            raise
         if self.rawlog is not None:
             self.rawlog.start()
         self._start_sources()
@@ -491,7 +498,10 @@ class Daemon:
             except OSError as exc:  # the port is taken (another gpsd, a second daemon) or not ours
                 section = "gpsd" if out is not nmea else "nmea"
                 cfg = s.gpsd if section == "gpsd" else s.nmea
-                raise ConfigError(str(s.file), f"outputs.{section}.port", cfg.port,
+                # an address this host does not have is the bind key's fault, not the port's
+                key, value = (("bind", cfg.bind) if exc.errno == errno.EADDRNOTAVAIL
+                              else ("port", cfg.port))
+                raise ConfigError(str(s.file), f"outputs.{section}.{key}", value,
                                   f"cannot listen on {cfg.bind}:{cfg.port}: "
                                   f"{exc.strerror or exc}") from None
 

@@ -11,23 +11,28 @@ from .rawlog import RAW_ENCODING, decode_raw, read_messages
 _GAP_PERIODS = 5.0
 # Messages closer than this belong to one burst (an epoch's sentences, a caster's frames).
 _BURST_NS = 50_000_000
-# A receive-time channel whose median interval is below this comes in bursts (a caster's frames
-# in one read): its period for the gap limit is then that of the bursts
-_BURSTY_NS = 5_000_000
+# A receive-time channel whose intervals' 90th percentile is this many times their median comes
+# in bursts (a caster's frames in one read; most intervals are inside a burst): its period for
+# the gap limit is then that of the bursts. A steady stream, at any rate, is judged by its own.
+_BURSTY_RATIO = 10.0
 # A receive-time channel spread over less than this share of the log came in one burst (the
 # simulator's truth, written ahead): its rate is counted over the whole log instead.
 _BURSTY_SHARE = 0.1
 
 
-def _complete(path: Path) -> bool:
-    """True if the file ends with a readable summary (it was closed, not cut short)."""
+def _summary_count(path: Path) -> int | None:
+    """The message count of the file's summary (it was closed, not cut short), None without a
+    readable one."""
     from mcap.reader import SeekingReader
 
     try:
         with open(path, "rb") as fh:
-            return SeekingReader(fh).get_summary() is not None
+            summary = SeekingReader(fh).get_summary()
     except Exception:  # mcap raises several kinds on a truncated file
-        return False
+        return None
+    if summary is None:
+        return None
+    return summary.statistics.message_count if summary.statistics is not None else -1
 
 
 def _gaps(times_ns: list[int], t0_ns: int, gap_s: float | None,
@@ -38,7 +43,8 @@ def _gaps(times_ns: list[int], t0_ns: int, gap_s: float | None,
     if len(times_ns) < 3:
         return [], 0.0
     dts = sorted(b - a for a, b in zip(times_ns, times_ns[1:]))
-    if period_from is not None and len(period_from) >= 3 and dts[len(dts) // 2] < _BURSTY_NS:
+    median, p90 = dts[len(dts) // 2], dts[(9 * len(dts)) // 10]
+    if period_from is not None and len(period_from) >= 3 and p90 > _BURSTY_RATIO * median:
         dts = sorted(b - a for a, b in zip(period_from, period_from[1:]))
     limit = gap_s * 1e9 if gap_s is not None else max(_GAP_PERIODS * dts[len(dts) // 2], 1e6)
     gaps, longest = [], 0.0
@@ -96,13 +102,17 @@ def summarize(path: str | Path, gap_s: float | None = None) -> dict:
     gps = [t for lst in samples.values() for t in lst]
     log_s = (max(all_t) - t0) / 1e9 if all_t else 0.0
     size = path.stat().st_size
+    listed = _summary_count(path)
     channels = {name: _channel(times[name], t0, sizes[name], samples.get(name), gap_s, log_s)
                 for name in sorted(times)}
     for name in _configured_sensors(info.get("metadata", {})):  # configured, never heard
         channels.setdefault(name, {"messages": 0, "bytes": 0, "rate_hz": 0.0, "gaps": [],
                                    "longest_gap_s": 0.0, "time_base": "gps", "samples": 0})
     return {
-        "file": str(path), "complete": _complete(path), "size_bytes": size,
+        "file": str(path), "complete": listed is not None, "size_bytes": size,
+        # the summary's own count (None without one): more than "messages" means damage that
+        # the streaming read stepped over without noticing (a record length changed in place)
+        "summary_messages": listed if listed is not None and listed >= 0 else None,
         "profile": info["profile"],
         # bytes after the point where reading stopped: a crash's cut tail is under a chunk
         # (chunk_kb), more is a damaged record whose length or kind cannot be trusted

@@ -352,22 +352,25 @@ def read_messages(path: str | Path, damaged: list[int] | None = None,
     ``metadata`` (name -> the metadata record's dict, as read).
     Not an MCAP file (no magic): DatasetError.
     """
-    from mcap.records import Channel, Chunk, Header, Message, Metadata
+    from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata
     from mcap.stream_reader import StreamReader
 
     check_mcap(path)
     channels: dict[int, tuple[str, str]] = {}
     with open(path, "rb") as fh:
         records = StreamReader(fh, emit_chunks=True).records
+        ended = False  # the footer was read: the file was read to its end
         while True:
+            at = fh.tell()  # where the next record starts (the reader reads record by record)
             try:
                 rec = next(records)
-            except StopIteration:
+            except (StopIteration, McapError, EOFError, struct.error, ValueError):
+                # a tail cut short, or a record whose length was damaged: no way past it
+                if info is not None and not ended:
+                    info["stopped_at"] = at
                 return
-            except (McapError, EOFError, struct.error, ValueError):
-                if info is not None:  # a tail cut short, or a record damaged: no way past it
-                    info["stopped_at"] = fh.tell()
-                return
+            if isinstance(rec, Footer):
+                ended = True
             if info is not None:
                 if isinstance(rec, Header):
                     info["profile"] = rec.profile

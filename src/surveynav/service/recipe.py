@@ -33,14 +33,21 @@ def build_channels(settings: Settings) -> dict[str, Channel]:
         from .wheel import WheelChannel
 
         from ..errors import FILE_KEY, ConfigError
+        from ..protocols.wheel_can import ENCODER_CONFIG
 
+        w = settings.wheel
         try:
-            out["wheel"] = WheelChannel(settings.wheel.dbc, settings.wheel.decode)
+            out["wheel"] = WheelChannel(w.dbc, w.decode)
         except ConfigError as exc:  # a message or signal the DBC lacks: a key of [wheel]
             if exc.key == FILE_KEY:
                 raise
+            if w.decode is ENCODER_CONFIG:  # no message of the user's: the DBC is what is wrong
+                raise ConfigError(str(settings.file), "wheel.dbc", str(w.dbc),
+                                  f"{exc.reason.removesuffix(' in the DBC')} {exc.value!r} of the "
+                                  "default encoder in it; name the DBC's wheel message and its "
+                                  "signals with [wheel] message and signals") from None
             raise ConfigError(str(settings.file), f"wheel.{exc.key}", exc.value,
-                              f"{exc.reason.removesuffix(' in the DBC')} (DBC {settings.wheel.dbc})") from None
+                              f"{exc.reason.removesuffix(' in the DBC')} (DBC {w.dbc})") from None
     return out
 
 
