@@ -125,6 +125,15 @@ def test_check_parses_the_files_the_config_points_at(tmp_path, capsys):
                  f'credentials_file = "{tmp_path / "creds"}"\n',
          "expected one line 'user:password'"),
     ]
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    (keys / "server.key_secret").write_text("")  # but no authorized/ folder of client keys
+    cases += [
+        (wheel + f'[publish]\nendpoint = "tcp://0.0.0.0:5557"\ncurve_key_dir = "{keys}"\n',
+         "key 'publish.curve_key_dir' = " + f"'{keys}'" + ": no authorized/ folder of client keys"),
+        (wheel + '[outputs.nmea]\nenabled = true\nserial_device = "foo://x"\n',
+         "key 'outputs.nmea.serial_device' = 'foo://x': invalid URL, protocol 'foo' not known"),
+    ]
     for i, (text, message) in enumerate(cases):
         path = tmp_path / f"case{i}.toml"
         path.write_text(text)
