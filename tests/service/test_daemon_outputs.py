@@ -24,18 +24,25 @@ def _port(kind=socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def _settings(tmp: Path, leap: int):
-    path = tmp / "outputs.toml"
+def _config(tmp: Path, name: str, body: str) -> Path:
+    """A daemon config: the IMU on a free UDP port, ZeroMQ on a free TCP port, then ``body``."""
+    path = tmp / name
     path.write_text(f"""
 [imu]
 protocol = "ch10"
 port = {_port(socket.SOCK_DGRAM)}
 message_map = "{ROOT}/drivers/ins-1553.toml"
+[publish]
+endpoint = "tcp://127.0.0.1:{_port()}"
+{body}""")
+    return path
+
+
+def _settings(tmp: Path, leap: int):
+    return load_settings(_config(tmp, "outputs.toml", f"""
 [gnss]
 device = "{tmp}/no-such-tty"
 leap_seconds = {leap}
-[publish]
-endpoint = "tcp://127.0.0.1:{_port()}"
 [log]
 enabled = false
 [outputs.gpsd]
@@ -44,8 +51,7 @@ port = 0
 rate_hz = 1.0
 [outputs.nmea]
 enabled = false
-""")
-    return load_settings(path)
+"""))
 
 
 def _solution(t: float) -> Solution:
@@ -62,17 +68,23 @@ async def _lines(reader: asyncio.StreamReader, until: bytes) -> list[bytes]:
     return out
 
 
+async def _watching(tmp: Path, leap: int):
+    """A daemon with its gpsd output started, and a client watching its JSON and NMEA."""
+    daemon = Daemon(_settings(tmp, leap), engine=FakeEngine())
+    await daemon._start_outputs()
+    (gpsd,) = daemon.outputs
+    reader, writer = await asyncio.open_connection("127.0.0.1", gpsd.port)
+    await _lines(reader, b'"VERSION"')
+    writer.write(b'?WATCH={"enable":true,"json":true,"nmea":true};\n')
+    await _lines(reader, b'"WATCH"')
+    return daemon, reader, writer
+
+
 def _run(tmp: Path, leap: int) -> dict[str, list]:
     """Three solutions one second apart through the daemon's outputs: the daemon in its filter's
     mode (DGPS fix), then DEGRADED. Returns what a client watching JSON and NMEA got."""
     async def main():
-        daemon = Daemon(_settings(tmp, leap), engine=FakeEngine())
-        await daemon._start_outputs()
-        (gpsd,) = daemon.outputs
-        reader, writer = await asyncio.open_connection("127.0.0.1", gpsd.port)
-        await _lines(reader, b'"VERSION"')
-        writer.write(b'?WATCH={"enable":true,"json":true,"nmea":true};\n')
-        await _lines(reader, b'"WATCH"')
+        daemon, reader, writer = await _watching(tmp, leap)
         daemon.pipeline.last_fix = GnssFix(t=T0, lat=0.61, lon=2.37, h=40.0,
                                            quality=FixQuality.DGPS, num_sats=9)
         got = {}
@@ -193,15 +205,8 @@ def test_an_output_port_already_taken_stops_start_up_naming_the_key(tmp_path, ca
             held.bind(("127.0.0.1", 0))
             held.listen()
             port = held.getsockname()[1]
-            path = tmp_path / f"{section}.toml"
             other = "nmea" if section == "gpsd" else "gpsd"
-            path.write_text(f"""
-[imu]
-protocol = "ch10"
-port = {_port(socket.SOCK_DGRAM)}
-message_map = "{ROOT}/drivers/ins-1553.toml"
-[publish]
-endpoint = "tcp://127.0.0.1:{_port()}"
+            path = _config(tmp_path, f"{section}.toml", f"""
 [log]
 directory = "{tmp_path}/logs-{section}"
 [outputs.{section}]
@@ -225,18 +230,12 @@ enabled = false
 
 def test_without_a_solution_the_outputs_say_no_fix(tmp_path):
     """Aligning (or the IMU silent): gpsd clients get TPV mode 1 and NMEA clients GGA quality 0
-    and RMC V about once a second, as from a receiver without a fix, not silence; a solution
+    and RMC V at the status rate, as from a receiver without a fix, not silence; a solution
     given to the outputs stops it."""
     from pynmeagps import NMEAReader
 
     async def main():
-        daemon = Daemon(_settings(tmp_path, 18), engine=FakeEngine())
-        await daemon._start_outputs()
-        (gpsd,) = daemon.outputs
-        reader, writer = await asyncio.open_connection("127.0.0.1", gpsd.port)
-        await _lines(reader, b'"VERSION"')
-        writer.write(b'?WATCH={"enable":true,"json":true,"nmea":true};\n')
-        await _lines(reader, b'"WATCH"')
+        daemon, reader, writer = await _watching(tmp_path, 18)
         daemon._outputs_without_solution()  # no GPS time yet: no time fields
         first = await _lines(reader, b"RMC")
         daemon.timekeeper.host.add_edge(time.monotonic_ns(), int((T0 + 5.0) * 1e9))
