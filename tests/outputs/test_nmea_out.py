@@ -11,6 +11,7 @@ import pty
 import shutil
 import socket
 import subprocess
+import threading
 import time
 import tty
 
@@ -331,6 +332,52 @@ def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
 
 needs_gpsd = pytest.mark.skipif(shutil.which("gpsd") is None or shutil.which("gpspipe") is None,
                                 reason="Debian's gpsd / gpsd-clients not installed")
+
+
+@needs_gpsd
+def test_real_gpsd_reads_our_no_fix_as_no_fix():
+    """What the daemon sends while it has no solution (GGA quality 0, RMC V): Debian's gpsd
+    reports the device as seen but without a fix (TPV mode 1, no position), as for a receiver
+    before its first fix."""
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    path = os.ttyname(slave)
+    os.chmod(path, 0o666)  # gpsd drops root privileges before opening the device
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    gpsd = subprocess.Popen(["gpsd", "-N", "-n", "-b", "-S", str(port), path],
+                            stderr=subprocess.DEVNULL)
+    output = NmeaOutput(NmeaConfig(enabled=True, port=None), sinks=[FdSink(master)])
+    stop = threading.Event()
+
+    def feed():
+        k = 0
+        while not stop.is_set():
+            output.publish_no_fix(T0 + 0.2 * k)
+            k += 1
+            time.sleep(0.2)
+
+    th = threading.Thread(target=feed, daemon=True)
+    th.start()
+    try:
+        for _ in range(50):  # gpsd listening before gpspipe connects (it does not retry)
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        out = subprocess.run(["gpspipe", "-w", "-n", "10", f"127.0.0.1:{port}"],
+                             capture_output=True, text=True, timeout=15).stdout
+    finally:
+        stop.set()
+        th.join()
+        gpsd.terminate()
+        gpsd.wait(5)
+        os.close(master)
+        os.close(slave)
+    tpvs = [json.loads(line) for line in out.splitlines() if '"class":"TPV"' in line]
+    assert tpvs, out
+    assert all(t["mode"] <= 1 and "lat" not in t for t in tpvs), tpvs
 
 
 @needs_gpsd
