@@ -258,8 +258,10 @@ def unaided_windows(inp: ReportInput) -> list[tuple[float, float]]:
     return [(sp["start_s"], sp["end_s"]) for sp in unaided_spans(inp.solutions, 0.0)]
 
 
-def summary_rows(inp: ReportInput, s: Series) -> list[tuple[str, str]]:
-    """The table of the summary page: (quantity with unit, value)."""
+def summary_rows(inp: ReportInput, s: Series,
+                 spans: list[tuple[float, float]] | None = None) -> list[tuple[str, str]]:
+    """The table of the summary page: (quantity with unit, value). ``spans``: the
+    :func:`unaided_windows` of ``inp``, if the caller has them already."""
     sols = inp.solutions
     rows = [("solutions", f"{len(sols)}"),
             ("first solution (GPS s)", f"{sols[0].t:.3f}"),
@@ -269,7 +271,7 @@ def summary_rows(inp: ReportInput, s: Series) -> list[tuple[str, str]]:
         counts[x.mode] = counts.get(x.mode, 0) + 1
     for mode, n in counts.items():
         rows.append((f"time in {MODE_STYLE[mode][1]} (%)", f"{100.0 * n / len(sols):.1f}"))
-    spans = unaided_windows(inp)
+    spans = unaided_windows(inp) if spans is None else spans
     longest = max((b - a for a, b in spans), default=0.0)
     rows.append(("spans not DGPS-aided", f"{len(spans)}"))
     if spans:
@@ -294,9 +296,10 @@ def summary_rows(inp: ReportInput, s: Series) -> list[tuple[str, str]]:
     return rows
 
 
-def write_summary(path: Path, inp: ReportInput, s: Series, figures: Sequence[Path]) -> None:
+def write_summary(path: Path, inp: ReportInput, s: Series, figures: Sequence[Path],
+                  spans: list[tuple[float, float]] | None = None) -> None:
     cells = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>"
-                    for k, v in summary_rows(inp, s))
+                    for k, v in summary_rows(inp, s, spans))
     images = "".join(
         f'<figure><img alt="{f.stem}" src="data:image/png;base64,'
         f'{base64.b64encode(f.read_bytes()).decode()}"></figure>' for f in figures)
@@ -324,8 +327,9 @@ def write_report(inp: ReportInput, out_dir: str | Path) -> list[Path]:
     figures = [out / "track.png", out / "error.png", out / "sensors.png"]
     plot_track(s, figures[0], inp.title)
     fwd = series(inp, inp.forward) if inp.forward else None
-    plot_error(s, inp.outages, figures[1], inp.title, inp.label, fwd, unaided_windows(inp))
+    spans = unaided_windows(inp)  # one pass over the whole record, for the plot and the table
+    plot_error(s, inp.outages, figures[1], inp.title, inp.label, fwd, spans)
     plot_sensors(s, inp.vms_truth, figures[2], inp.title)
     summary = out / "summary.html"
-    write_summary(summary, inp, s, figures)
+    write_summary(summary, inp, s, figures, spans)
     return [*figures, summary]
