@@ -67,6 +67,12 @@ def test_tpv_fields_and_units():
     assert msg["eps"] == pytest.approx(1.96 * 0.02, abs=1e-3)
     assert msg["epd"] == pytest.approx(math.degrees(1.96 * 0.02 / 10.0), abs=1e-4)
     assert msg["epc"] == pytest.approx(1.96 * 0.03, abs=1e-3)
+    fix = make_fix(T0 + 10.0)
+    assert msg["dgpsAge"] == fix.correction_age and msg["dgpsSta"] == fix.station_id
+    # dead reckoning (INS/VMS): no corrections' age or station, as in the GGA of the same epoch
+    dr = gpsd_json.tpv(make_solution(T0 + 10.0, NavMode.INS_VMS), fix, device="surveynav",
+                       geoid_sep_m=37.0)
+    assert dr["status"] == 5 and "dgpsAge" not in dr and "dgpsSta" not in dr
 
 
 def test_split_requests():
@@ -230,3 +236,38 @@ def test_no_altmsl_while_the_geoid_separation_is_unknown():
 def test_sky_carries_the_receivers_dops():
     sky = gpsd_json.sky(make_fix(T0), device="d")
     assert (sky["hdop"], sky["vdop"], sky["pdop"]) == (0.9, 1.5, 1.8)
+
+
+def test_poll_before_gps_time_is_known_and_an_endless_line(caplog):
+    """While the daemon says "no fix" without a GPS time yet (a cold start), ?POLL is answered
+    with that TPV and the client kept; a request line over the stream limit (64 KiB, no newline)
+    closes that client quietly, counted as a bad request, nothing logged as an error."""
+    import asyncio
+
+    async def main():
+        server = _server()
+        await server.start()
+        try:
+            server.publish_no_fix(None)
+            reader, writer = await asyncio.open_connection("127.0.0.1", server.port)
+            await reader.readline()  # VERSION
+            writer.write(b"?POLL;?VERSION;\n")
+            poll = json.loads(await asyncio.wait_for(reader.readline(), 5.0))
+            version = json.loads(await asyncio.wait_for(reader.readline(), 5.0))
+            writer.close()
+            reader, writer = await asyncio.open_connection("127.0.0.1", server.port)
+            await reader.readline()
+            writer.write(b"?" + b"B" * 100_000)
+            await writer.drain()
+            closed = await asyncio.wait_for(reader.read(), 5.0)
+            writer.close()
+            return poll, version, closed, server.stats.bad_requests
+        finally:
+            await server.close()
+
+    poll, version, closed, bad = asyncio.run(main())
+    assert poll["class"] == "POLL" and "time" not in poll
+    assert poll["tpv"][0]["mode"] == 1 and "lat" not in poll["tpv"][0]
+    assert version["class"] == "VERSION"  # the client was kept after the POLL
+    assert closed == b"" and bad == 1
+    assert not [r for r in caplog.records if r.levelname == "ERROR"]

@@ -107,10 +107,13 @@ def tpv(sol: Solution, fix: GnssFix | None, *, device: str, geoid_sep_m: float |
         epx=_r(acc.epx, 3), epy=_r(acc.epy, 3), eph=_r(acc.eph, 3), epv=_r(acc.epv, 3),
         eps=_r(acc.eps, 3), epc=_r(acc.epc, 3), epd=_r(acc.epd, 4),
     )
-    if fix is not None and fix.correction_age is not None:
-        msg["dgpsAge"] = _r(fix.correction_age, 1)
-    if fix is not None and fix.station_id is not None:
-        msg["dgpsSta"] = int(fix.station_id)
+    # the corrections' age and station describe a DGPS-aided fix only (as gpsd, and as our GGA,
+    # which leaves them empty while dead reckoning)
+    if fix is not None and msg["status"] == GpsdStatus.DGPS:
+        if fix.correction_age is not None:
+            msg["dgpsAge"] = _r(fix.correction_age, 1)
+        if fix.station_id is not None:
+            msg["dgpsSta"] = int(fix.station_id)
     return msg
 
 

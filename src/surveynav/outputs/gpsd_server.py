@@ -223,6 +223,8 @@ class GpsdServer:
                     self._answer(client, request)
         except (ConnectionError, asyncio.IncompleteReadError):
             pass
+        except ValueError:  # a line beyond the stream's limit (64 KiB) without a newline
+            self.stats.bad_requests += 1
         finally:
             self._clients.discard(client)
             self.stats.clients = len(self._clients)
@@ -269,7 +271,7 @@ class GpsdServer:
 
     def _poll(self) -> dict:
         latest = self._latest
-        time = latest.tpv["time"] if latest.tpv else None
+        time = latest.tpv.get("time") if latest.tpv else None  # none yet: no GPS time known
         msg: dict = {"class": "POLL", "active": 1 if latest.tpv else 0,
                      "tpv": [latest.tpv] if latest.tpv else [],
                      "gst": [latest.gst] if latest.gst else [],
