@@ -63,3 +63,34 @@ def test_export_sbet_of_a_log(logged, tmp_path):
     rec = read_sbet(out)
     assert len(rec) > 60
     assert np.all(np.diff(rec["time"]) > 0)
+
+
+def test_logs_in_one_folder_keep_their_own_results_and_a_log_without_solution_is_an_error(
+        logged, tmp_path, capsys):
+    """Without --out, `process` and `smooth` of a log write beside it under the log's own name
+    (two logs of one runs/ folder overwrote one solution_<method>.csv); a log that ends in the
+    alignment gives no file and an error naming why, for smooth, export and report alike."""
+    import shutil
+
+    log, _truth = logged
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    a, b = runs / "a.mcap", runs / "b.mcap"
+    shutil.copy(log, a)
+    shutil.copy(log, b)
+    for path in (a, b):
+        assert main(["smooth", str(path), "--no-progress"]) == 0
+        assert main(["process", str(path), "--no-progress"]) == 0
+    names = sorted(p.name for p in runs.glob("*.csv"))
+    assert names == ["a_solution_proposed.csv", "a_solution_rts.csv", "b_solution_proposed.csv",
+                     "b_solution_rts.csv"]
+    capsys.readouterr()
+    short = record_log_offline(simulate(load_scenario("short"), seed=7, duration_s=8.0),
+                               load_settings(ROOT / "config" / "demo.toml"), tmp_path / "short")
+    for args in (["smooth", str(short), "--out", str(tmp_path / "s.csv")],
+                 ["export", str(short), "--format", "sbet", "--out", str(tmp_path / "s.sbet")],
+                 ["report", str(short), "--out", str(tmp_path / "rep")]):
+        assert main([*args, "--no-progress"]) == 2, args
+        err = capsys.readouterr().err
+        assert "no solution:" in err and "do not cover the alignment" in err, err
+    assert not (tmp_path / "s.csv").exists() and not (tmp_path / "s.sbet").exists()

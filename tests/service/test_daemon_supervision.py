@@ -128,3 +128,26 @@ def test_status_says_why_a_sensor_link_is_not_open(tmp_path):
     assert held["gnss"]["link"] == "WAITING" and "no-such-tty" in held["gnss"]["link_error"]
     assert held["imu"]["link"] == "WAITING" and "Address already in use" in held["imu"]["link_error"]
     assert freed["imu"]["link"] == "OPEN" and freed["imu"]["link_error"] is None
+
+
+def test_leap_seconds_that_disagree_with_the_fixs_date_are_warned_once(tmp_path, caplog):
+    """[gnss] leap_seconds decides the UTC read from the receiver and written to gpsd/NMEA
+    clients; `export` takes it from the table for the date. A config that disagrees with the
+    table at the first dated fix is told to the journal once, naming the value to set."""
+    from surveynav.types import FixQuality, GnssFix
+
+    t_2002 = 707961776.0  # GPS s: 2002-06-13, GPS - UTC 13 s then
+    for leap, t, warned in ((18, t_2002, True), (13, t_2002, False), (18, 345600.0, False)):
+        caplog.clear()
+        daemon = Daemon(_settings(tmp_path, leap), engine=FakeEngine())
+        try:
+            daemon.pipeline.last_fix = GnssFix(t=t, lat=0.61, lon=2.37, h=40.0,
+                                               quality=FixQuality.DGPS)
+            daemon._check_leap_seconds()
+            daemon._check_leap_seconds()
+        finally:
+            daemon.publisher.close()
+        said = [r.getMessage() for r in caplog.records if "leap_seconds" in r.getMessage()]
+        assert len(said) == int(warned), (leap, t, said)
+        if warned:
+            assert "GPS - UTC was 13 s" in said[0] and "set leap_seconds = 13" in said[0]

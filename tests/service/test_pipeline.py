@@ -38,7 +38,8 @@ def _events(drive, settings):
     ins_map = load_ins_map(str(settings.imu.message_map))
     out = [(host(drive.imu[0].t + t_rel, 0.002), "imu", d)
            for t_rel, d in bridge_datagrams(drive.imu, ins_map, rtc0=12345)]
-    out += [(host(f.t, 0.05), "gnss", fix_to_nmea(f)) for f in drive.gnss]
+    out += [(host(f.t, 0.05), "gnss", fix_to_nmea(f, leap_seconds=settings.gnss.leap_seconds))
+            for f in drive.gnss]  # the UTC the config reads NMEA with
     out += [(host(m.timestamp, 0.001), "wheel", can_frame_bytes(m))
             for m in encoder_frames(drive.wheel)]
     return sorted(out)

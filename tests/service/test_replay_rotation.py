@@ -39,7 +39,8 @@ def rotated(tmp_path_factory):
     host = lambda t, lag: 10**12 + round((t - t0 + lag) * 1e9)
     events = [(host(t0 + dt, 0.002), "imu", d) for dt, d in
               bridge_datagrams(drive.imu, load_ins_map(str(settings.imu.message_map)))]
-    events += [(host(f.t, 0.08), "gnss", fix_to_nmea(f)) for f in drive.gnss]
+    events += [(host(f.t, 0.08), "gnss", fix_to_nmea(f, leap_seconds=settings.gnss.leap_seconds))
+               for f in drive.gnss]  # the UTC the config reads NMEA with
     events += [(host(m.timestamp, 0.001), "wheel", can_frame_bytes(m))
                for m in encoder_frames(drive.wheel)]
     events.sort(key=lambda e: e[0])

@@ -33,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
     method = SmootherMethod(args.method)
     run_ = pp.run_forward(Path(args.input), run_options(args),
                           record_history=method is not SmootherMethod.FORWARD)
+    pp.require_solutions(run_, run_options(args), Path(args.input))
     solutions = decimate(pp.smooth(run_, method), args.interval)
     week = _gps_week(args, run_, solutions)
     if args.format == "sbet" and solutions and all(s.accel_body == (0.0, 0.0, 0.0) for s in solutions):

@@ -37,6 +37,15 @@ def parse_windows(text: str | None, option: str = "--gnss-outages") -> tuple[tup
     return tuple(out)
 
 
+def default_solution_csv(path: Path, name: str) -> Path:
+    """Where a solution CSV goes without --out: ``DIR/solution_<name>.csv`` in a data set
+    folder; beside a log, ``<log name>_solution_<name>.csv``, so that the logs of one runs/
+    folder do not overwrite each other's."""
+    if path.is_dir():
+        return path / f"solution_{name}.csv"
+    return path.with_name(f"{path.stem}_solution_{name}.csv")
+
+
 def warn_windows(command: str, windows, solutions, t0: float) -> None:
     """Say on stderr which requested windows fall (partly) outside the navigation."""
     from ..evaluate import window_warnings
@@ -56,7 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="reference trajectory (truth.nav layout; default: DIR/truth.txt if present)")
     parser.add_argument("--json", metavar="FILE", default=None, type=output_file, help="write the figures as JSON")
     parser.add_argument("--out", metavar="FILE.csv", default=None, type=output_file,
-                        help="solution CSV (default: DIR/solution_<strategy>.csv)")
+                        help="solution CSV (default: DIR/solution_<strategy>.csv; for a log, "
+                             "LOG_solution_<strategy>.csv beside it)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                         help="progress bar on stderr (default: on)")
 
@@ -92,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     began = time.perf_counter()
     path = Path(args.dataset)
     strategy = Strategy(args.strategy)
-    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / f"solution_{strategy.value}.csv"
+    out = Path(args.out) if args.out else default_solution_csv(path, strategy.value)
     ds = _load(path, args.truth)
     check_output_file(out)  # before the run: a read-only data set folder fails now, not after it
     result = run_engine(ds, strategy, gnss_outages=outages, use_odometer=not args.no_odometer,
@@ -108,36 +118,12 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     if not result.solutions:
+        from ..outputs.postprocess import no_solution_reason
+
         print(f"surveynav process: warning: no solution: {no_solution_reason(ds, result, outages, path)}",
               file=sys.stderr)
     print(summary(report))
     return 0
-
-
-def no_solution_reason(ds, result, outages, path: Path) -> str:
-    """Why a run gave no solution, from the data: the alignment's three needs, in turn."""
-    where = "dataset.toml [init] static_s" if path.is_dir() else "the recorded run's alignment"
-    if ds.config.initial is not None:
-        return (f"the IMU data end before the given initial state's time "
-                f"({ds.config.initial.t:.3f} s, dataset.toml [init] t)")
-    if result.duration_s < ds.config.static_s:
-        return (f"{result.duration_s:.1f} s of IMU data do not cover the alignment "
-                f"({ds.config.static_s:g} s, {where})")
-    t0, t1 = result.t0, result.t0 + result.duration_s
-    arrivals = getattr(ds, "arrivals", None)  # a daemon's log: fed in its arrival order
-    if arrivals is not None:
-        from ..livefeed import Kind
-
-        given = [r for k, r in arrivals if k is Kind.GNSS]
-    else:
-        given = ds.gnss
-    fixes = [f for f in given if f.t <= t1 and not any(a <= f.t - t0 < b for a, b in outages)]
-    if not fixes:
-        return (f"no GNSS fix up to the IMU data's end ({t1:.3f} GPS s"
-                f"{', after the --gnss-outages' if outages else ''}): the alignment takes its "
-                f"position from one")
-    return (f"no span of {ds.config.static_s:g} s at rest ({where}): the wheel turned or the "
-            f"specific force was not 1 g throughout, so the static alignment never finished")
 
 
 def _fmt(v, unit: str) -> str:

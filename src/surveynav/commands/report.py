@@ -27,6 +27,7 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.input)
     opts = run_options(args)
     run_ = pp.run_forward(path, opts, record_history=method is not SmootherMethod.FORWARD)
+    pp.require_solutions(run_, opts, path)
     if run_.dataset is not None:  # a solution CSV is drawn as it is (its windows are the user's)
         warn_windows("report", run_.windows, run_.forward, run_.t0)
     solutions = pp.smooth(run_, method)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .argtypes import check_output_file, output_file
-from .process import parse_windows, warn_windows
+from .process import default_solution_csv, parse_windows, warn_windows
 
 HELP = "forward/backward/RTS smoothing of a whole record"
 
@@ -49,7 +49,8 @@ def run_options(args: argparse.Namespace):
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_run_arguments(parser, method_default="rts")
     parser.add_argument("--out", metavar="FILE.csv", default=None, type=output_file,
-                        help="solution CSV, as `process --out` (default: INPUT/solution_<method>.csv)")
+                        help="solution CSV, as `process --out` (default: INPUT/solution_<method>.csv; "
+                             "for a log, LOG_solution_<method>.csv beside it)")
     parser.add_argument("--json", metavar="FILE", default=None, type=output_file,
                         help="figures as JSON: the keys of `process`, plus method and forward "
                              "(the forward filter's figures, same keys)")
@@ -62,11 +63,11 @@ def run(args: argparse.Namespace) -> int:
 
     method = SmootherMethod(args.method)
     path = Path(args.input)
-    out = Path(args.out) if args.out else (path if path.is_dir() else path.parent) / (
-        f"solution_{method.value}.csv")
+    out = Path(args.out) if args.out else default_solution_csv(path, method.value)
     if path.exists():
         check_output_file(out)  # before the run (a missing INPUT is reported by the loader)
     run_ = pp.run_forward(path, run_options(args), record_history=True)
+    pp.require_solutions(run_, run_options(args), path)
     if run_.dataset is None:
         raise ConfigError("INPUT", "INPUT", str(path), "smooth needs a data set folder or an MCAP log")
     warn_windows("smooth", run_.windows, run_.forward, run_.t0)

@@ -101,6 +101,40 @@ def _run_engine(ds, opts: RunOptions, record_history: bool):
     return result, result.history
 
 
+def no_solution_reason(ds, result, outages, path: Path) -> str:
+    """Why a run gave no solution, from the data: the alignment's three needs, in turn."""
+    where = "dataset.toml [init] static_s" if path.is_dir() else "the recorded run's alignment"
+    if ds.config.initial is not None:
+        return (f"the IMU data end before the given initial state's time "
+                f"({ds.config.initial.t:.3f} s, dataset.toml [init] t)")
+    if result.duration_s < ds.config.static_s:
+        return (f"{result.duration_s:.1f} s of IMU data do not cover the alignment "
+                f"({ds.config.static_s:g} s, {where})")
+    t0, t1 = result.t0, result.t0 + result.duration_s
+    arrivals = getattr(ds, "arrivals", None)  # a daemon's log: fed in its arrival order
+    if arrivals is not None:
+        from ..livefeed import Kind
+
+        given = [r for k, r in arrivals if k is Kind.GNSS]
+    else:
+        given = ds.gnss
+    fixes = [f for f in given if f.t <= t1 and not any(a <= f.t - t0 < b for a, b in outages)]
+    if not fixes:
+        return (f"no GNSS fix up to the IMU data's end ({t1:.3f} GPS s"
+                f"{', after the --gnss-outages' if outages else ''}): the alignment takes its "
+                f"position from one")
+    return (f"no span of {ds.config.static_s:g} s at rest ({where}): the wheel turned or the "
+            f"specific force was not 1 g throughout, so the static alignment never finished")
+
+
+def require_solutions(run: Processed, opts: RunOptions, path: Path) -> None:
+    """A data set or log that gave no solution is an error for the commands that write files
+    from them (smooth, export, report), naming why: an empty file is no trajectory."""
+    if run.dataset is not None and not run.forward:
+        reason = no_solution_reason(run.dataset, run.result, tuple(opts.gnss_outages), Path(path))
+        raise DatasetError(f"{path}: no solution: {reason}")
+
+
 def smooth(run: Processed, method: smoother.SmootherMethod) -> list[Solution]:
     """The run's solutions as ``method`` estimates them over the whole record."""
     if method is smoother.SmootherMethod.FORWARD:

@@ -133,6 +133,7 @@ class Daemon:
         self._engine_mode: NavMode | None = None
         self._startup_reported = False
         self._output_mono = -math.inf  # monotonic s of the last solution given to the outputs
+        self._leap_checked = False  # [gnss] leap_seconds compared with the table once
 
     def _make_log(self, extra: dict) -> RawLog | None:
         ls = self.settings.log
@@ -440,7 +441,29 @@ class Daemon:
             self._check_mode()
             self._publish_status()
             self._outputs_without_solution()
+            self._check_leap_seconds()
             self.notifier.status(self._status_line())
+
+    def _check_leap_seconds(self) -> None:
+        """Once, at the first fix with a date: warn if ``[gnss] leap_seconds`` is not GPS - UTC
+        for that date. The receiver's UTC is read, and the live outputs' UTC written, with the
+        configured value; a wrong one shifts both by the difference, and ``export`` (which takes
+        UTC from the table for the date) would then disagree with the live outputs."""
+        fix, g = self.pipeline.last_fix, self.settings.gnss
+        if self._leap_checked or fix is None or g is None:
+            return
+        self._leap_checked = True
+        from ..outputs.gpstime import is_seconds_of_week, leap_seconds_at
+
+        if is_seconds_of_week(fix.t):
+            return  # no date to look the value up for
+        expected = leap_seconds_at(fix.t)
+        if expected != g.leap_seconds:
+            log.warning("[gnss] leap_seconds = %d, but GPS - UTC was %d s at this fix's date "
+                        "(%s): the receiver's times are read and the gpsd/NMEA outputs' UTC "
+                        "written %+d s off; set leap_seconds = %d (%s)", g.leap_seconds,
+                        expected, fix.utc.date() if fix.utc else "GPS s %.0f" % fix.t,
+                        g.leap_seconds - expected, expected, self.settings.file)
 
     def _outputs_without_solution(self) -> None:
         """With no solution for :data:`NO_FIX_AFTER_S` (aligning, the IMU silent), the live

@@ -134,7 +134,9 @@ class DemoRig:
 
     def _nmea_schedule(self) -> list[tuple[float, bytes]]:
         """The receiver's NMEA, relative to ``t_ref`` at ``host0``."""
-        return [(f.t - self.t_ref + NMEA_LATENCY_S, fix_to_nmea(f)) for f in self.gnss]
+        leap = self.settings.gnss.leap_seconds  # the UTC a receiver would print: the config's
+        return [(f.t - self.t_ref + NMEA_LATENCY_S, fix_to_nmea(f, leap_seconds=leap))
+                for f in self.gnss]
 
     def _pps_sim(self) -> SimulatedPps:
         first = math.ceil(self.t_ref)

@@ -18,7 +18,7 @@ import time
 from typing import Callable, Iterator
 
 from ..protocols import ch10_1553 as c10
-from ..protocols.nmea_build import fix_to_nmea
+from ..protocols.nmea_build import DEFAULT_LEAP_SECONDS, fix_to_nmea
 from ..sim.drive import SimDrive
 from ..sim.imu_encode import ch10_messages, encode_packet, encode_time_packet, encode_udp
 from ..types import GnssFix, ImuSample
@@ -199,7 +199,9 @@ def record_log_offline(drive: SimDrive, settings, folder) -> "Path":
     host = lambda t, lag: 10**12 + round((t - t0 + lag) * 1e9)
     events = [(host(t0 + dt, 0.002), "imu", d) for dt, d in
               bridge_datagrams(drive.imu, load_ins_map(str(settings.imu.message_map)))]
-    events += [(host(f.t, NMEA_LATENCY_S), "gnss", fix_to_nmea(f)) for f in drive.gnss]
+    leap = settings.gnss.leap_seconds if settings.gnss is not None else DEFAULT_LEAP_SECONDS
+    events += [(host(f.t, NMEA_LATENCY_S), "gnss", fix_to_nmea(f, leap_seconds=leap))
+               for f in drive.gnss]
     if settings.wheel is not None and settings.wheel.enabled:
         events += [(host(m.timestamp, 0.001), "wheel", can_frame_bytes(m))
                    for m in encoder_frames(drive.wheel)]
