@@ -3,6 +3,7 @@ through a real gpsd (Debian's package) whose TPV must match what we sent."""
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import json
 import math
@@ -298,8 +299,9 @@ def test_a_reopened_serial_port_never_gets_the_old_ports_rest_of_a_sentence(monk
     assert all(_parse(ln + b"\r\n") for ln in bytes(second.got).split(b"\r\n")[:-1])
 
 
-def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
-    """Run our NMEA into Debian's gpsd on a pty and return gpsd's TPVs and what we published."""
+@contextlib.contextmanager
+def _real_gpsd():
+    """Debian's gpsd reading a pty, listening on a free port: yields (pty master fd, port)."""
     master, slave = pty.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
@@ -309,20 +311,31 @@ def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
         port = probe.getsockname()[1]
     gpsd = subprocess.Popen(["gpsd", "-N", "-n", "-b", "-S", str(port), path],
                             stderr=subprocess.DEVNULL)
-
-    def make():
-        return NmeaOutput(NmeaConfig(enabled=True, port=None, rate_hz=5.0), sinks=[FdSink(master)])
-
     try:
-        with LiveOutput(make, mode=mode, fix=fix) as live:
-            time.sleep(0.5)
-            out = subprocess.run(["gpspipe", "-w", "-n", str(count + 6), f"127.0.0.1:{port}"],
-                                 capture_output=True, text=True, timeout=15).stdout
+        for _ in range(50):  # listening before a gpspipe connects (gpspipe does not retry)
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        yield master, port
     finally:
         gpsd.terminate()
         gpsd.wait(5)
         os.close(master)
         os.close(slave)
+
+
+def _gpsd_tpvs(mode: NavMode, count: int = 6, fix=make_fix):
+    """Run our NMEA into Debian's gpsd on a pty and return gpsd's TPVs and what we published."""
+    with _real_gpsd() as (master, port):
+        def make():
+            return NmeaOutput(NmeaConfig(enabled=True, port=None, rate_hz=5.0),
+                              sinks=[FdSink(master)])
+
+        with LiveOutput(make, mode=mode, fix=fix) as live:
+            time.sleep(0.5)
+            out = subprocess.run(["gpspipe", "-w", "-n", str(count + 6), f"127.0.0.1:{port}"],
+                                 capture_output=True, text=True, timeout=15).stdout
     tpvs = []
     for line in out.splitlines():
         if '"class":"TPV"' in line and '"lat"' in line and '"time"' in line:
@@ -339,42 +352,26 @@ def test_real_gpsd_reads_our_no_fix_as_no_fix():
     """What the daemon sends while it has no solution (GGA quality 0, RMC V): Debian's gpsd
     reports the device as seen but without a fix (TPV mode 1, no position), as for a receiver
     before its first fix."""
-    master, slave = pty.openpty()
-    tty.setraw(slave)
-    path = os.ttyname(slave)
-    os.chmod(path, 0o666)  # gpsd drops root privileges before opening the device
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    gpsd = subprocess.Popen(["gpsd", "-N", "-n", "-b", "-S", str(port), path],
-                            stderr=subprocess.DEVNULL)
-    output = NmeaOutput(NmeaConfig(enabled=True, port=None), sinks=[FdSink(master)])
     stop = threading.Event()
 
-    def feed():
-        k = 0
-        while not stop.is_set():
-            output.publish_no_fix(T0 + 0.2 * k)
-            k += 1
-            time.sleep(0.2)
+    with _real_gpsd() as (master, port):
+        output = NmeaOutput(NmeaConfig(enabled=True, port=None), sinks=[FdSink(master)])
 
-    th = threading.Thread(target=feed, daemon=True)
-    th.start()
-    try:
-        for _ in range(50):  # gpsd listening before gpspipe connects (it does not retry)
-            with socket.socket() as probe:
-                if probe.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            time.sleep(0.1)
-        out = subprocess.run(["gpspipe", "-w", "-n", "10", f"127.0.0.1:{port}"],
-                             capture_output=True, text=True, timeout=15).stdout
-    finally:
-        stop.set()
-        th.join()
-        gpsd.terminate()
-        gpsd.wait(5)
-        os.close(master)
-        os.close(slave)
+        def feed():
+            k = 0
+            while not stop.is_set():
+                output.publish_no_fix(T0 + 0.2 * k)
+                k += 1
+                time.sleep(0.2)
+
+        th = threading.Thread(target=feed, daemon=True)
+        th.start()
+        try:
+            out = subprocess.run(["gpspipe", "-w", "-n", "10", f"127.0.0.1:{port}"],
+                                 capture_output=True, text=True, timeout=15).stdout
+        finally:
+            stop.set()
+            th.join()
     tpvs = [json.loads(line) for line in out.splitlines() if '"class":"TPV"' in line]
     assert tpvs, out
     assert all(t["mode"] <= 1 and "lat" not in t for t in tpvs), tpvs
