@@ -141,3 +141,23 @@ def test_sbet_from_a_solution_csv_without_specific_force(tmp_path, track):
     assert rec[10] == 0.0 and rec[9] == pytest.approx(track[3].heading, abs=1e-8)
     assert rec[4:6] == pytest.approx(track[3].vel_ned[:2], abs=1e-4)
     assert rec[11:14] == (0.0, 0.0, 0.0)
+
+
+def test_export_interval_keeps_whole_multiples_of_gps_time():
+    """--interval S keeps the first solution at or after each multiple of S seconds of GPS time,
+    whatever the first epoch, and a gap does not shift the points after it."""
+    from surveynav.outputs.export import decimate
+    from surveynav.types import NavMode
+
+    from .conftest import make_solution
+
+    t0 = 345648.02
+    ts = [round(t0 + 0.01 * k, 2) for k in range(300) if not 95 <= k < 137]  # 345648.97-.38 lost
+    sols = [make_solution(t) for t in ts]
+    kept = [s.t for s in decimate(sols, 1.0)]
+    assert kept == [345648.02, 345649.39, 345650.0, 345651.0]  # back on the second after the gap
+    kept = [s.t for s in decimate(sols, 0.5)]
+    assert kept[:5] == [345648.02, 345648.5, 345649.39, 345649.5, 345650.0]
+    assert len(decimate(sols, 0.0)) == len(sols)
+    aligning = [make_solution(t0 - 1.0, NavMode.ALIGNING)] + sols
+    assert decimate(aligning, 1.0)[0].t == 345648.02

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from pathlib import Path
 from typing import Sequence
 
@@ -20,15 +21,21 @@ class ExportFormat(enum.Enum):
 
 
 def decimate(solutions: Sequence[Solution], interval_s: float) -> list[Solution]:
-    """One solution per ``interval_s`` seconds (all when 0); the aligning ones are dropped."""
+    """One solution per ``interval_s`` seconds of GPS time (all when 0): the first at or after
+    each whole multiple of it, as the live outputs' rate does, so that 1 s lands on the 1 Hz
+    GNSS epochs and a gap in the record does not shift the rest; aligning ones are dropped."""
     out: list[Solution] = []
-    next_t = None
+    last = None
     for sol in solutions:
         if sol.mode is NavMode.ALIGNING:
             continue
-        if interval_s <= 0.0 or next_t is None or sol.t >= next_t - 1e-6:
+        if interval_s <= 0.0:
             out.append(sol)
-            next_t = sol.t + interval_s
+            continue
+        slot = math.floor(sol.t / interval_s + 1e-6)  # 1e-6 of a period: float round-off
+        if slot != last:
+            out.append(sol)
+            last = slot
     return out
 
 
