@@ -170,7 +170,7 @@ def _source(s: TomlSection, default_transport: str, transports: tuple[str, ...])
     if kind == "serial":
         device, baud = s.str("device"), s.int("baud", 115200, min=50, max=4_000_000)
         path = _path(s, device)  # a relative device (a stand-in's link) is relative to the file
-        return Source(f"serial://{path}?baud={baud}", f"serial {device} @ {baud}")
+        return Source(f"serial://{path}?baud={baud}", f"serial {path} @ {baud}")  # as opened
     if kind in ("udp", "tcp"):
         host = s.str("host", "127.0.0.1")
         port = s.int("port", min=1, max=65535)

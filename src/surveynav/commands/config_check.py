@@ -72,26 +72,17 @@ def _same(a, b) -> bool:
     return a == b
 
 
-def _where(source) -> str:
-    """A source for humans, a serial device resolved as the daemon opens it."""
-    device = _serial_device(source.url)
-    if device is None:
-        return source.description
-    baud = source.description.rsplit("@", 1)[-1].strip()
-    return f"serial {device} @ {baud}"
-
-
 def check_lines(settings: Settings) -> list[Line]:
     """The rows of the check, in the config's order of sections."""
     s = settings
     imu = s.imu
-    lines = [Line("imu", f"{imu.protocol.value}, {_where(imu.source)}, {imu.rate_hz:g} Hz",
+    lines = [Line("imu", f"{imu.protocol.value}, {imu.source.description}, {imu.rate_hz:g} Hz",
                   _device_warning(_serial_device(imu.source.url)))]
     if s.gnss is None:
         lines.append(Line("gnss", "none (INS/VMS or free inertial only)"))
     else:
         g = s.gnss
-        lines.append(Line("gnss", f"NMEA, {_where(g.source)}, {g.rate_hz:g} Hz, GPS-UTC "
+        lines.append(Line("gnss", f"NMEA, {g.source.description}, {g.rate_hz:g} Hz, GPS-UTC "
                                   f"{g.leap_seconds} s", _device_warning(_serial_device(g.source.url))))
     c = s.corrections
     if c.enabled:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from ..config import TomlSection
 from ..protocols import nmea_build as nb
+from ..transports.backoff import Backoff
 from ..types import FixQuality, GnssFix, NavMode, Solution
 from .gpstime import LEAP_SECONDS, gps_to_utc
 from .live_common import GeoidSeparation, RateGate, is_dead_reckoning, is_finite, track_deg
@@ -174,7 +175,8 @@ class SerialSink:
         self._clock = clock
         self._port = None
         self._retry_at = 0.0
-        self._delay = self.RETRY_MIN_S
+        # the drivers' own delay sequence; no jitter, a single port has no herd to spread
+        self._backoff = Backoff(initial=self.RETRY_MIN_S, maximum=self.RETRY_MAX_S, jitter=0.0)
         self.error: str | None = None  # the last failure, while the port is not open
         self.opened = 0  # times the port was opened: a rest of a sentence is not for a new one
         self._open()
@@ -196,7 +198,7 @@ class SerialSink:
         if self.error is not None:
             log.info("NMEA serial output %s: open again", self.device)
         self.error = None
-        self._delay = self.RETRY_MIN_S
+        self._backoff.reset()
 
     def _failed(self, exc: Exception) -> None:
         message = str(exc)
@@ -210,8 +212,7 @@ class SerialSink:
             except (OSError, ValueError):
                 pass
         self._port = None
-        self._retry_at = self._clock() + self._delay
-        self._delay = min(2.0 * self._delay, self.RETRY_MAX_S)
+        self._retry_at = self._clock() + self._backoff.next_delay()
 
     def ensure_open(self) -> None:
         """Open the port again if it is closed and its retry is due. The writer calls it before
@@ -306,7 +307,8 @@ class NmeaOutput:
         return [x for name, x in (("GGA", gga), ("RMC", rmc)) if name in cfg.sentences]
 
     def publish_no_fix(self, t: float | None) -> None:
-        """Send :meth:`no_fix_sentences` to every sink and client (the daemon, about 1 Hz)."""
+        """Send :meth:`no_fix_sentences` to every sink and client (the daemon, at its status
+        rate)."""
         data = b"".join(self.no_fix_sentences(t))
         if data:
             self._send(data)
