@@ -271,3 +271,49 @@ def test_poll_before_gps_time_is_known_and_an_endless_line(caplog):
     assert version["class"] == "VERSION"  # the client was kept after the POLL
     assert closed == b"" and bad == 1
     assert not [r for r in caplog.records if r.levelname == "ERROR"]
+
+
+class _Buffered:
+    """A stand-in for a client's StreamWriter that keeps what is written to it."""
+
+    class _Transport:
+        @staticmethod
+        def get_write_buffer_size() -> int:
+            return 0
+
+    transport = _Transport()
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+
+    def is_closing(self) -> bool:
+        return False
+
+    def write(self, data: bytes) -> None:
+        self.data += data
+
+
+def test_each_message_is_encoded_once_for_all_watchers(monkeypatch):
+    """With many clients watching, a message is JSON-encoded once, not once per client (that was
+    3 ms a publish with 100 watchers, enough to delay the daemon's loop), and every client gets
+    the same lines."""
+    from surveynav.outputs import gpsd_server
+    from surveynav.outputs.gpsd_server import _Client
+
+    encoded = []
+    real = gpsd_server.json_line
+    monkeypatch.setattr(gpsd_server, "json_line", lambda obj: encoded.append(obj) or real(obj))
+    server = _server()
+    writers = [_Buffered() for _ in range(20)]
+    for writer in writers:
+        client = _Client(writer)  # type: ignore[arg-type]
+        client.watch = client.json = True
+        server._clients.add(client)
+    server.publish(make_solution(T0), make_fix(T0))
+    assert [m["class"] for m in encoded] == ["TPV", "ATT", "GST", "SKY"]
+    server.publish_no_fix(T0 + 1.0)
+    assert len(encoded) == 5 and encoded[-1]["mode"] == 1
+    first = bytes(writers[0].data)
+    assert first.count(b"\r\n") == 5 and all(bytes(w.data) == first for w in writers)
+    assert [json.loads(line)["class"] for line in first.split(b"\r\n")[:-1]] == [
+        "TPV", "ATT", "GST", "SKY", "TPV"]

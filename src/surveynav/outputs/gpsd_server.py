@@ -86,17 +86,20 @@ class _Client:
     nmea: bool = False
 
     def send(self, obj: dict | bytes, stats: ServerStats) -> None:
-        """A JSON object as one line, or an NMEA sentence (bytes, CR LF included) as is."""
+        """A JSON object as one line, or bytes (a line from :func:`json_line`, or an NMEA
+        sentence, CR LF included) as they are."""
         if self.writer.is_closing():
             return
         if self.writer.transport.get_write_buffer_size() > MAX_CLIENT_BUFFER:
             stats.dropped += 1
             return
-        if isinstance(obj, bytes):
-            self.writer.write(obj)
-        else:
-            self.writer.write(json.dumps(obj, separators=(",", ":")).encode("ascii") + b"\r\n")
+        self.writer.write(obj if isinstance(obj, bytes) else json_line(obj))
         stats.sent += 1
+
+
+def json_line(obj: dict) -> bytes:
+    """One gpsd JSON line: compact, ASCII, CR LF terminated."""
+    return json.dumps(obj, separators=(",", ":")).encode("ascii") + b"\r\n"
 
 
 @dataclass(slots=True)
@@ -171,13 +174,19 @@ class GpsdServer:
             self._activated = iso_utc(solution.t, **when)
         if self._nmea_sentences is not None and any(c.nmea for c in self._clients):
             latest.nmea = list(self._nmea_sentences(solution, fix))
+        # Encoded once for every watcher: with many clients, encoding per client was most of
+        # the loop's time in a status burst.
+        lines: list[bytes] | None = None
         for client in list(self._clients):
             if not client.watch:
                 continue
             if client.json:
-                for msg in (latest.tpv, latest.att, latest.gst, latest.sky if new_fix else None):
-                    if msg is not None:
-                        client.send(msg, self.stats)
+                if lines is None:
+                    lines = [json_line(m) for m in (latest.tpv, latest.att, latest.gst,
+                                                    latest.sky if new_fix else None)
+                             if m is not None]
+                for line in lines:
+                    client.send(line, self.stats)
             if client.nmea:
                 for sentence in latest.nmea:
                     client.send(sentence, self.stats)
@@ -195,11 +204,12 @@ class GpsdServer:
         nmea = (list(self._nmea_no_fix(t)) if self._nmea_no_fix is not None
                 and any(c.nmea for c in self._clients) else [])
         latest.nmea = nmea
+        tpv = json_line(latest.tpv)
         for client in list(self._clients):
             if not client.watch:
                 continue
             if client.json:
-                client.send(latest.tpv, self.stats)
+                client.send(tpv, self.stats)
             if client.nmea:
                 for sentence in nmea:
                     client.send(sentence, self.stats)
