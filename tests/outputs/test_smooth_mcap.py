@@ -94,3 +94,23 @@ def test_logs_in_one_folder_keep_their_own_results_and_a_log_without_solution_is
         err = capsys.readouterr().err
         assert "no solution:" in err and "do not cover the alignment" in err, err
     assert not (tmp_path / "s.csv").exists() and not (tmp_path / "s.sbet").exists()
+
+
+def test_a_log_a_crash_cut_short_is_processed_with_a_warning(logged, tmp_path, capsys):
+    """A crash leaves a log without its summary: process, smooth, export and report read it up
+    to its last whole chunk, as before, and now say so (they were silent, and an export then
+    looked like the whole run); a log that was closed gets no such warning."""
+    log, _truth = logged
+    data = log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 3 // 4])
+    for command, extra in (("process", ["--out", str(tmp_path / "p.csv")]),
+                           ("smooth", ["--out", str(tmp_path / "s.csv")]),
+                           ("export", ["--format", "csv", "--out", str(tmp_path / "e.csv")]),
+                           ("report", ["--out", str(tmp_path / "rep")])):
+        assert main([command, str(cut), *extra, "--no-progress"]) == 0, command
+        err = capsys.readouterr().err
+        assert f"surveynav {command}: warning: cut.mcap ends without its summary" in err, err
+        assert "bytes after it unread" in err
+        assert main([command, str(log), *extra, "--no-progress"]) == 0, command
+        assert "without its summary" not in capsys.readouterr().err

@@ -71,30 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="progress bar on stderr (default: on)")
 
 
-def _load(path: Path, truth: str | None):
-    from ..dataset import load_dataset, read_truth
-    if path.suffix == ".mcap" and path.is_file():
-        try:
-            from ..service.replay import load_mcap_dataset
-        except ImportError as exc:
-            raise DatasetError(f"{path}: MCAP replay is not available ({exc})") from None
-        ds = load_mcap_dataset(path)
-        if len(ds.parts) > 1:
-            print(f"surveynav process: {path.name} is part {len(ds.parts) - 1} of a rotated log; "
-                  f"replaying from its first part: {', '.join(p.name for p in ds.parts)}",
-                  file=sys.stderr)
-        if ds.damaged_chunks:
-            print(f"surveynav process: warning: {path.name}: {ds.damaged_chunks} damaged chunk(s) "
-                  f"skipped (about a second of data each; `surveynav log info` shows the gaps)",
-                  file=sys.stderr)
-        if truth:
-            ds.truth = read_truth(Path(truth))
-        return ds
-    return load_dataset(path, truth_file=truth)
-
-
 def run(args: argparse.Namespace) -> int:
     from ..evaluate import run_figures
+    from ..outputs.postprocess import load_dataset_input
     from ..solution_io import write_solutions_csv
     from ..types import Strategy
     from ..runner import run_engine
@@ -103,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.dataset)
     strategy = Strategy(args.strategy)
     out = Path(args.out) if args.out else default_solution_csv(path, strategy.value)
-    ds = _load(path, args.truth)
+    if not path.exists():
+        raise DatasetError(f"{path}: no such data set folder or MCAP log")
+    ds = load_dataset_input(path, args.truth, "process")
     check_output_file(out)  # before the run: a read-only data set folder fails now, not after it
     result = run_engine(ds, strategy, gnss_outages=outages, use_odometer=not args.no_odometer,
                         progress=args.progress)

@@ -43,7 +43,7 @@ def run_options(args: argparse.Namespace):
                       gnss_outages=parse_windows(args.gnss_outages, "--gnss-outages"),
                       ins_vms_windows=parse_windows(args.ins_vms_windows, "--ins-vms-windows"),
                       use_odometer=not args.no_odometer, truth_file=args.truth,
-                      progress=args.progress)
+                      progress=args.progress, command=getattr(args, "command", None))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

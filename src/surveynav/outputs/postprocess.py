@@ -8,6 +8,7 @@ Smoothing runs the engine with ``record_history`` and hands its FilterStep recor
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,9 @@ class RunOptions:
     use_odometer: bool = True
     truth_file: str | None = None
     progress: bool | None = None
+    # the command's name, e.g. "smooth": an MCAP log's warnings (rotated, damaged, cut short)
+    # go to stderr as "surveynav <command>: ..."; None: not printed
+    command: str | None = None
     # EngineConfig fields set over the data set's (name, value), e.g. a benchmark's matched model;
     # a misspelled name is a TypeError from dataclasses.replace, not silently ignored
     engine_overrides: tuple[tuple[str, object], ...] = ()
@@ -49,20 +53,43 @@ def is_solution_csv(path: Path) -> bool:
     return path.is_file() and path.suffix.lower() == ".csv"
 
 
-def load_dataset_input(path: Path, truth_file: str | None):
-    """A data set folder or an MCAP log as a Dataset."""
+def load_dataset_input(path: Path, truth_file: str | None, command: str | None = None):
+    """A data set folder or an MCAP log as a Dataset; with ``command``, what
+    :func:`log_notes` says of a log is printed to stderr first."""
     from ..dataset import load_dataset, read_truth
 
     if path.is_file() and path.suffix.lower() == ".mcap":
         from ..service.replay import load_mcap_dataset
 
         ds = load_mcap_dataset(path)
+        if command:
+            for note in log_notes(ds, path):
+                print(f"surveynav {command}: {note}", file=sys.stderr)
         if truth_file:
             ds.truth = read_truth(Path(truth_file))
         return ds
     if not path.exists():
         raise DatasetError(f"{path}: no such data set folder, MCAP log or solution CSV")
     return load_dataset(path, truth_file=truth_file)
+
+
+def log_notes(ds, path: Path) -> list[str]:
+    """What to know of a replayed log before trusting what comes of it: a later part of a
+    rotated run (replayed from its first part), damaged chunks skipped, and parts that end
+    before their summary (read up to their last whole chunk)."""
+    out = []
+    parts = getattr(ds, "parts", ())
+    if len(parts) > 1:
+        out.append(f"{path.name} is part {len(parts) - 1} of a rotated log; replaying from its "
+                   f"first part: {', '.join(p.name for p in parts)}")
+    if getattr(ds, "damaged_chunks", 0):
+        out.append(f"warning: {path.name}: {ds.damaged_chunks} damaged chunk(s) skipped (about a "
+                   "second of data each; `surveynav log info` shows the gaps)")
+    for part, unread in getattr(ds, "cut_short", ()):
+        out.append(f"warning: {part.name} ends without its summary (the run did not stop cleanly, "
+                   f"or is still being written): read up to its last whole chunk, {unread} bytes "
+                   "after it unread, so the end of the run may be missing")
+    return out
 
 
 def run_forward(path: str | Path, opts: RunOptions, *, record_history: bool) -> Processed:
@@ -76,7 +103,7 @@ def run_forward(path: str | Path, opts: RunOptions, *, record_history: bool) -> 
         if not sols:
             raise DatasetError(f"{path}: no solutions in this CSV (a header only)")
         return Processed(forward=sols, t0=sols[0].t if sols else 0.0, began=began)
-    return run_dataset(load_dataset_input(path, opts.truth_file), opts,
+    return run_dataset(load_dataset_input(path, opts.truth_file, opts.command), opts,
                        record_history=record_history, began=began)
 
 

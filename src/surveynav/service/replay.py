@@ -54,6 +54,9 @@ class McapDataset(Dataset):
     feed_window_s: float = 0.25  # s, the live feed's reordering window
     feed_checkpoint_s: float = 0.1  # s, its checkpoint spacing
     damaged_chunks: int = 0  # chunks whose bytes were damaged, skipped (rawlog.read_messages)
+    #: parts that end before their summary (a crash, power loss, or a run still being written):
+    #: ``(file, bytes after the last record that could be read)``
+    cut_short: tuple[tuple[Path, int], ...] = ()
 
     def engine_config(self, **overrides):
         return dataclasses.replace(engine_config_from_json(self.recorded_engine), **overrides)
@@ -71,6 +74,7 @@ class _Collected:
     init_t: float | None = None
     mismatches: int = 0
     arrivals: list = dataclasses.field(default_factory=list)
+    cut_short: list = dataclasses.field(default_factory=list)  # (file, unread bytes)
 
 
 def load_mcap_dataset(path: str | Path) -> McapDataset:
@@ -96,7 +100,8 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
         recorded_engine=recipe["engine"], mismatches=got.mismatches, parts=tuple(parts),
         arrivals=got.arrivals if feed else None,
         feed_window_s=feed["window_s"] if feed else 0.25,
-        feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1, damaged_chunks=len(got.damaged))
+        feed_checkpoint_s=feed["checkpoint_s"] if feed else 0.1, damaged_chunks=len(got.damaged),
+        cut_short=tuple(got.cut_short))
 
 
 def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
@@ -107,7 +112,8 @@ def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
     where: dict[str, list[int]] = {name: [] for name in channels}
     position = 0
     for path in paths:
-        for topic, encoding, data, _log_ns in read_messages(path, got.damaged):
+        info: dict = {}
+        for topic, encoding, data, _log_ns in read_messages(path, got.damaged, info):
             position += 1
             if encoding == RAW_ENCODING:
                 if topic in reads:
@@ -117,6 +123,8 @@ def _collect(paths: list[Path], channels: dict, got: _Collected) -> _Collected:
                 _add_truth(got, json.loads(data))
             elif topic == "init":
                 got.init_t = json.loads(data)["t_gps_s"]
+        if info.get("stopped_at") is not None:
+            got.cut_short.append((path, max(0, path.stat().st_size - info["stopped_at"])))
     entries: list[tuple[int, FeedKind | None, object]] = []  # (log position, kind, sample)
     for name, ch in channels.items():
         samples, origin, mismatches = ch.replay(reads[name])
