@@ -135,6 +135,7 @@ def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
     """[corrections] source = a raw RTCM 3 stream (a base radio's serial port, a TCP server):
     frames are CRC-checked, forwarded to the receiver's port and counted in status, as from a
     caster; a corrupted frame is counted, not forwarded."""
+    import contextlib
     import os
     import threading
     import tty
@@ -150,14 +151,16 @@ def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
     corrupt = bytearray(frames)
     corrupt[8] ^= 0x40  # inside the first frame's payload: its CRC-24Q fails
 
+    done = threading.Event()
+
     def serve():
         conn, _ = server.accept()
-        with conn:
+        with conn, contextlib.suppress(OSError):  # the daemon may have had enough and closed
             conn.sendall(b"\x00garbage" + bytes(corrupt[:len(frames) // 2]))
             for _ in range(15):  # (a false length in the cut frame may hold the first ones)
                 conn.sendall(frames)
                 threading.Event().wait(0.05)
-            threading.Event().wait(1.0)
+            done.wait(20.0)  # open until the test has looked: a close would change the state
 
     threading.Thread(target=serve, daemon=True).start()
     path = tmp_path / "rtcm.toml"
@@ -172,10 +175,15 @@ def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
         daemon = Daemon(settings, engine=FakeEngine())
         daemon._loop = asyncio.get_running_loop()
         daemon._start_sources()
-        await asyncio.sleep(1.0)
-        status = {}
+        status: dict = {}
         daemon.observers = (None, status.update)
-        daemon._publish_status()
+        deadline = time.monotonic() + 15.0  # on a loaded machine the connect can come late
+        while True:
+            await asyncio.sleep(0.1)
+            daemon._publish_status()
+            c = status["corrections"]
+            if (c["frames"] >= 5 and c["bad_frames"] >= 1) or time.monotonic() > deadline:
+                break
         for src in daemon.sources.values():
             src.close()
         daemon.publisher.close()
@@ -186,6 +194,7 @@ def test_corrections_from_a_raw_rtcm_stream_reach_the_receiver(tmp_path):
         os.set_blocking(master, False)
         got = os.read(master, 1 << 16)
     finally:
+        done.set()
         os.close(master)
         os.close(slave)
         server.close()
