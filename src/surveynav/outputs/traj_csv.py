@@ -15,15 +15,11 @@ import math
 from pathlib import Path
 from typing import Iterable
 
+from ..solution_io import COLUMNS
 from ..types import Solution
 from .gpstime import SECONDS_PER_WEEK, is_seconds_of_week, iso_utc
 
-SOLUTION_COLUMNS = (
-    "t_gps_s", "lat_deg", "lon_deg", "h_m", "vn_m_s", "ve_m_s", "vd_m_s", "roll_deg",
-    "pitch_deg", "heading_deg", "sigma_n_m", "sigma_e_m", "sigma_d_m", "sigma_vn_m_s",
-    "sigma_ve_m_s", "sigma_vd_m_s", "sigma_roll_deg", "sigma_pitch_deg", "sigma_heading_deg",
-    "mode", "vms_scale_factor_ppm", "vms_boresight_azimuth_deg", "vms_boresight_pitch_deg",
-)
+SOLUTION_COLUMNS = COLUMNS  # exactly those of `process --out`
 EXTRA_COLUMNS = (
     "utc", "gps_week", "gps_sow_s", "accel_bias_x_ug", "accel_bias_y_ug", "accel_bias_z_ug",
     "gyro_bias_x_deg_h", "gyro_bias_y_deg_h", "gyro_bias_z_deg_h", "wander_angle_deg",
