@@ -317,3 +317,47 @@ def test_each_message_is_encoded_once_for_all_watchers(monkeypatch):
     assert first.count(b"\r\n") == 5 and all(bytes(w.data) == first for w in writers)
     assert [json.loads(line)["class"] for line in first.split(b"\r\n")[:-1]] == [
         "TPV", "ATT", "GST", "SKY", "TPV"]
+
+
+def test_watch_flags_not_named_keep_their_values_as_in_gpsd():
+    """gpsd's ?WATCH has json and nmea "nodefault": a second watch naming only nmea adds NMEA to
+    the JSON (it used to switch JSON off); a bare enable on a fresh client means JSON, and a
+    watch turned off and on again keeps what was chosen."""
+    from surveynav.outputs.gpsd_server import _Client
+    from surveynav.outputs.nmea_out import NmeaConfig, NmeaOutput
+
+    nmea = NmeaOutput(NmeaConfig(port=None))
+    server = GpsdServer(GpsdConfig(port=0), nmea_sentences=nmea.sentences)
+
+    def watch(client, arg: str) -> dict:
+        writer = client.writer
+        start = len(writer.data)
+        server._answer(client, f"?WATCH={arg}")
+        return json.loads(bytes(writer.data[start:]).split(b"\r\n")[1])  # after DEVICES
+
+    def streams(client) -> tuple[bool, bool]:
+        """(JSON, NMEA) in what one publish sends this client."""
+        writer = client.writer
+        start = len(writer.data)
+        server.publish(make_solution(T0 + len(writer.data)), make_fix(T0))
+        got = bytes(writer.data[start:])
+        return b'"TPV"' in got, b"$GN" in got
+
+    fresh = _Client(_Buffered())  # type: ignore[arg-type]
+    server._clients.add(fresh)
+    reply = watch(fresh, '{"enable":true}')
+    assert (reply["enable"], reply["json"], reply["nmea"]) == (True, True, False)
+    both = _Client(_Buffered())  # type: ignore[arg-type]
+    server._clients.add(both)
+    watch(both, '{"enable":true,"json":true}')
+    reply = watch(both, '{"enable":true,"nmea":true}')
+    assert (reply["json"], reply["nmea"]) == (True, True)
+    assert streams(both) == (True, True)
+    watch(both, '{"enable":false}')
+    assert streams(both) == (False, False)
+    watch(both, '{"enable":true}')
+    assert streams(both) == (True, True)
+    raw = _Client(_Buffered())  # type: ignore[arg-type]
+    server._clients.add(raw)
+    reply = watch(raw, '{"enable":true,"nmea":true}')  # gpspipe -r
+    assert (reply["json"], reply["nmea"]) == (False, True) and streams(raw) == (False, True)

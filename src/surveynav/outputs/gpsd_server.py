@@ -172,7 +172,7 @@ class GpsdServer:
             latest.fix_t = fix.t
         if self._activated is None:
             self._activated = iso_utc(solution.t, **when)
-        if self._nmea_sentences is not None and any(c.nmea for c in self._clients):
+        if self._nmea_sentences is not None and any(c.watch and c.nmea for c in self._clients):
             latest.nmea = list(self._nmea_sentences(solution, fix))
         # Encoded once for every watcher: with many clients, encoding per client was most of
         # the loop's time in a status burst.
@@ -202,7 +202,7 @@ class GpsdServer:
         latest.tpv = gpsd_json.no_fix_tpv(t, device=cfg.device, **when)
         latest.att = latest.gst = None
         nmea = (list(self._nmea_no_fix(t)) if self._nmea_no_fix is not None
-                and any(c.nmea for c in self._clients) else [])
+                and any(c.watch and c.nmea for c in self._clients) else [])
         latest.nmea = nmea
         tpv = json_line(latest.tpv)
         for client in list(self._clients):
@@ -269,11 +269,16 @@ class GpsdServer:
             return False
         if not isinstance(params, dict):
             return False
-        enable = bool(params.get("enable", True))
-        client.watch = enable
-        # As gpsd: enabling a watch with neither json nor nmea named means json.
-        client.json = enable and bool(params.get("json", not params.get("nmea", False)))
-        client.nmea = enable and bool(params.get("nmea", False))
+        client.watch = bool(params.get("enable", True))
+        # As gpsd ("nodefault"): json and nmea keep their earlier values unless named, so a
+        # second ?WATCH={"nmea":true} adds NMEA to JSON; enabling a watch with neither on and
+        # json not named means json.
+        if "json" in params:
+            client.json = bool(params["json"])
+        if "nmea" in params:
+            client.nmea = bool(params["nmea"])
+        if client.watch and not client.json and not client.nmea and "json" not in params:
+            client.json = True
         return True
 
     def _devices(self) -> dict:
