@@ -98,6 +98,9 @@ def test_process_given_initial_state(dataset, tmp_path):
     # the span processed, from t (the real-time factor is taken over it)
     last_imu = load_dataset(given).imu[-1].t
     assert report["duration_s"] == pytest.approx(last_imu - tr.t[i], abs=1e-6)
+    # and the samples counted are the ones processed, after t (were all of the file's)
+    imu = load_dataset(given).imu
+    assert report["imu_samples"] == sum(1 for s in imu if s.t > tr.t[i]) < len(imu)
     assert report["horizontal_rms_m"] < 3.0
     # the fixes before t are not fed (they were, extrapolated over seconds, and mostly rejected)
     inn = report["innovations"]
@@ -188,3 +191,26 @@ def test_no_solution_says_why_from_the_data(dataset, tmp_path, capsys):
 def test_windows_must_be_finite(dataset, text, capsys):
     assert cli.main(["process", str(dataset), "--gnss-outages", text]) == 2
     assert "finite" in capsys.readouterr().err
+
+
+def test_a_truth_that_misses_the_run_is_warned_of(dataset, tmp_path, capsys):
+    """A --truth of another run (or on another time base) used to give null accuracy figures
+    without a word; the moving part not covered is said as well."""
+    rows = (dataset / "truth.txt").read_text().splitlines()
+    shifted = tmp_path / "later.txt"
+    shifted.write_text("\n".join(" ".join([r.split()[0], f"{float(r.split()[1]) + 5000:.6f}",
+                                           *r.split()[2:]]) for r in rows) + "\n")
+    static = tmp_path / "static.txt"
+    static.write_text("\n".join(rows[:5500]) + "\n")  # 55 s: the car stands for its first 60 s
+    for truth, words in ((shifted, "does not overlap the solutions"),
+                         (static, "only before the vehicle moves")):
+        for command in ("process", "smooth"):
+            js = tmp_path / f"{command}.json"
+            assert cli.main([command, str(dataset), "--truth", str(truth), "--json", str(js),
+                             "--out", str(tmp_path / "s.csv"), "--no-progress"]) == 0
+            err = capsys.readouterr().err
+            assert f"surveynav {command}: warning: the truth" in err and words in err, err
+            assert json.loads(js.read_text())["horizontal_rms_m"] is None
+    assert cli.main(["process", str(dataset), "--out", str(tmp_path / "s.csv"),
+                     "--no-progress"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -246,6 +246,24 @@ def window_warnings(windows, solutions, t0: float) -> list[str]:
     return out
 
 
+def truth_warnings(truth, solutions, figures: dict) -> list[str]:
+    """Why a run given a truth has no accuracy figures (``figures["evaluated_epochs"]`` 0):
+    the truth's time span misses the solutions' (another run's truth, or times on another
+    base), or it covers none of the moving part. [] when figures were computed, or no truth."""
+    if truth is None or not solutions or figures.get("evaluated_epochs"):
+        return []
+    t = np.asarray(truth.t, dtype=float)
+    if not t.size:
+        return ["the truth file has no epochs: no accuracy figures"]
+    a, b = solutions[0].t, solutions[-1].t
+    if t[-1] < a or t[0] > b:
+        return [f"the truth (GPS s {t[0]:.3f} to {t[-1]:.3f}) does not overlap the solutions "
+                f"({a:.3f} to {b:.3f}) in time: no accuracy figures (another run's truth, or "
+                "its times on another base?)"]
+    return [f"the truth overlaps the solutions only before the vehicle moves (motion from GPS s "
+            f"{figures.get('motion_start_t', float('nan')):.3f}): no accuracy figures"]
+
+
 def _rms_of(values: list) -> float | None:
     kept = np.array([v for v in values if v is not None], dtype=float)
     return _rms(kept ** 2) if kept.size else None

@@ -94,8 +94,8 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
     engine = Engine(dataset.engine_config(**overrides), strategy)
     arrivals = getattr(dataset, "arrivals", None)  # a daemon's log: fed as the daemon fed it
     t_init = -math.inf
+    start = 0  # the first IMU sample fed (after a given initial state's t)
     if arrivals is None:
-        start = 0
         init = dataset.config.initial
         if init is not None:
             engine.initialize(init.t, init.lat, init.lon, init.h, init.vel_ned, init.roll,
@@ -115,7 +115,7 @@ def run_engine(dataset: "Dataset", strategy: Strategy = Strategy.PROPOSED, *,
             solutions = _arrival_loop(engine, dataset, arrivals, t0, gnss_outages, use_odometer)
         else:
             solutions = _loop(engine, imu, start, gnss, wheel, odo, progress)
-    return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu),
+    return RunResult(solutions=solutions, stats=engine.stats, imu_samples=len(imu) - start,
                      # the span processed: from a given initial state's t, if there is one
                      duration_s=imu[-1].t - max(t0, t_init), t0=t0,
                      engine_s=time.perf_counter() - began,

@@ -54,6 +54,14 @@ def warn_windows(command: str, windows, solutions, t0: float) -> None:
         print(f"surveynav {command}: warning: {message}", file=sys.stderr)
 
 
+def warn_truth(command: str, truth, solutions, figures: dict) -> None:
+    """Say on stderr why a run given a truth has no accuracy figures."""
+    from ..evaluate import truth_warnings
+
+    for message in truth_warnings(truth, solutions, figures):
+        print(f"surveynav {command}: warning: {message}", file=sys.stderr)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", metavar="DIR", help="data set folder (KF-GINS layout) or FILE.mcap")
     parser.add_argument("--strategy", choices=("proposed", "previous"), default="proposed",
@@ -95,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
               "solution_csv": str(out)}
     report.update(run_figures(result, result.solutions, ds.truth, windows=outages,
                               motion_start_t=ds.config.motion_start_t, t0=result.t0, wall_s=wall))
+    warn_truth("process", ds.truth, result.solutions, report)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

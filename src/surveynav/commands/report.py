@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from .argtypes import output_dir
-from .process import warn_windows
+from .process import warn_truth, warn_windows
 from .smooth import add_run_arguments, run_options
 
 HELP = "plots and a one-page summary of a run"
@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = run_.t0
     windows = tuple((t0 + a, t0 + b) for a, b in opts.gnss_outages + opts.ins_vms_windows)
     metrics = pp.figures(run_, solutions) if run_.dataset is not None else {}
+    if metrics:
+        warn_truth("report", truth, solutions, metrics)
     smoothed = method is not SmootherMethod.FORWARD
     inp = ReportInput(solutions, truth=truth, vms_truth=pp.vms_truth(run_), outages=windows,
                       metrics=metrics,

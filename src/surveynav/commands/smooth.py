@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .argtypes import check_output_file, output_file
-from .process import default_solution_csv, parse_windows, warn_windows
+from .process import default_solution_csv, parse_windows, warn_truth, warn_windows
 
 HELP = "forward/backward/RTS smoothing of a whole record"
 
@@ -52,8 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="solution CSV, as `process --out` (default: INPUT/solution_<method>.csv; "
                              "for a log, LOG_solution_<method>.csv beside it)")
     parser.add_argument("--json", metavar="FILE", default=None, type=output_file,
-                        help="figures as JSON: the keys of `process`, plus method and forward "
-                             "(the forward filter's figures, same keys)")
+                        help="figures as JSON: the keys of `process`, plus input, method and "
+                             "forward (the forward filter's figures under the same keys, without "
+                             "the run's own: dataset, strategy, odometer, solution_csv)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     report = {"dataset": str(path), "strategy": args.strategy, "odometer": not args.no_odometer,
               "solution_csv": str(out), "input": str(path), "method": method.value}
     figures = pp.figures(run_, smoothed)
+    warn_truth("smooth", run_.dataset.truth, smoothed, figures)
     report.update(figures)
     # the forward filter's figures under the same keys (outage_max_error_growth_m included)
     forward = (pp.figures(run_, run_.forward) if method is not SmootherMethod.FORWARD
