@@ -21,13 +21,19 @@ def solution_csv(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("fmt", ["csv", "geojson", "kml", "sbet"])
+@pytest.mark.parametrize("fmt", ["csv", "geojson", "kml", "sbet", "smrmsg"])
 def test_export_formats(tmp_path, solution_csv, fmt):
     out = tmp_path / f"track.{fmt}"
     assert main(["export", str(solution_csv), "--format", fmt, "--out", str(out),
                  "--interval", "0.5"]) == 0
     if fmt == "sbet":
         assert len(read_sbet(out)) == 20
+    elif fmt == "smrmsg":
+        from surveynav.outputs.sbet import read_smrmsg
+
+        acc = read_smrmsg(out)  # make_solution: sigma N, E, D 0.5, 0.4, 0.9 m; heading 3 mrad
+        assert len(acc) == 20 and acc["east_position_rms"][0] == 0.4
+        assert acc["heading_rms"][0] == pytest.approx(3e-3 * 180 / 3.141592653589793 * 60, rel=1e-5)
     elif fmt == "geojson":
         assert len(json.loads(out.read_text())["features"][0]["geometry"]["coordinates"]) == 20
     elif fmt == "kml":
@@ -148,3 +154,44 @@ def test_sbet_from_a_csv_without_body_rates_says_so(tmp_path, capsys):
     write_trajectory_csv(full, [make_solution(T0 + 0.1 * k) for k in range(20)], week=2400)
     assert main(["export", str(full), "--format", "sbet", "--out", str(tmp_path / "f.sbet")]) == 0
     assert "the SBET has 0 there" not in capsys.readouterr().err
+
+
+def test_smrmsg_matches_the_sbet_record_for_record(tmp_path):
+    """The SBET's accuracy file: one record per SBET record at the same time, the estimate's
+    1-sigma position and velocity in m and m/s and attitude in arc minutes; the smoother's
+    sigmas, smaller than the forward filter's in a GNSS outage."""
+    import math
+
+    import numpy as np
+
+    from surveynav.dataset import write_dataset
+    from surveynav.outputs.sbet import read_smrmsg
+    from surveynav.sim.drive import simulate
+    from surveynav.sim.scenario import load_scenario
+    from surveynav.solution_io import read_solutions_csv
+
+    folder = tmp_path / "ds"
+    write_dataset(simulate(load_scenario("short"), seed=5), folder)
+    flags = ["--interval", "1", "--no-progress", "--gnss-outages", "100:120", "--no-odometer"]
+    rms = {}
+    for method in ("forward", "rts"):
+        sbet, smrmsg = tmp_path / f"sbet_{method}.out", tmp_path / f"smrmsg_{method}.out"
+        for fmt, out in (("sbet", sbet), ("smrmsg", smrmsg), ("csv", tmp_path / f"{method}.csv")):
+            assert main(["export", str(folder), "--format", fmt, "--method", method,
+                         "--out", str(out), *flags]) == 0
+        rec, acc = read_sbet(sbet), read_smrmsg(smrmsg)
+        assert smrmsg.stat().st_size == 80 * len(acc) and len(acc) == len(rec) > 50
+        assert np.array_equal(acc["time"], rec["time"])
+        sols = read_solutions_csv(tmp_path / f"{method}.csv")
+        assert len(sols) == len(acc)
+        for s, r in zip(sols[::10], acc[::10]):
+            # (the CSV has 4 decimals of m and m/s)
+            assert (r["north_position_rms"], r["east_position_rms"], r["down_position_rms"]) == \
+                pytest.approx(s.sigma_pos_ned, abs=5.1e-5)
+            assert r["north_velocity_rms"] == pytest.approx(s.sigma_vel_ned[0], abs=5.1e-5)
+            assert r["heading_rms"] == pytest.approx(math.degrees(s.sigma_att[2]) * 60, rel=1e-4)
+        rms[method] = acc
+    # the largest horizontal sigma is the free-inertial outage's: halved at least by smoothing
+    fwd, rts = (np.hypot(rms[m]["north_position_rms"], rms[m]["east_position_rms"]).max()
+                for m in ("forward", "rts"))
+    assert rts < fwd / 2

@@ -1,4 +1,4 @@
-"""`surveynav export`: a trajectory as CSV, GeoJSON, KML or Applanix SBET."""
+"""`surveynav export`: a trajectory as CSV, GeoJSON, KML or Applanix SBET (and its smrmsg)."""
 
 from __future__ import annotations
 
@@ -9,13 +9,17 @@ from pathlib import Path
 from .argtypes import non_negative_int, non_negative_seconds, output_file
 from .smooth import add_run_arguments, run_options
 
-HELP = "write a trajectory as csv, geojson, kml or sbet"
-FORMATS = ("csv", "geojson", "kml", "sbet")
+HELP = "write a trajectory as csv, geojson, kml, sbet or smrmsg"
+FORMATS = ("csv", "geojson", "kml", "sbet", "smrmsg")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_run_arguments(parser, method_default="forward")
-    parser.add_argument("--format", choices=FORMATS, required=True, help="output format")
+    parser.add_argument("--format", choices=FORMATS, required=True,
+                        help="output format: csv (header with units), geojson (LineString), kml "
+                             "(gx:Track), sbet (Applanix, 17 float64 a record), smrmsg (the "
+                             "sbet's accuracy file: 1-sigma position m, velocity m/s, roll, pitch, "
+                             "heading arc minutes; same times as an sbet of the same flags)")
     parser.add_argument("--out", metavar="FILE", required=True, type=output_file, help="file to write")
     parser.add_argument("--interval", type=non_negative_seconds, default=0.0, metavar="S",
                         help="keep one solution per S seconds (default 0: all)")
@@ -57,7 +61,7 @@ def _gps_week(args: argparse.Namespace, run_, solutions) -> int:
     config = getattr(run_.dataset, "config", None)
     if getattr(config, "gps_week", None) is not None:
         return config.gps_week
-    if args.format != "sbet" and solutions and is_seconds_of_week(solutions[0].t):
+    if args.format not in ("sbet", "smrmsg") and solutions and is_seconds_of_week(solutions[0].t):
         print("surveynav export: warning: times are seconds of a GPS week that the input does not "
               "name: UTC dates are in January 1980; give --gps-week WEEK (or [source] gps_week in "
               "dataset.toml)", file=sys.stderr)

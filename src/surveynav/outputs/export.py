@@ -9,7 +9,7 @@ from typing import Sequence
 
 from ..types import NavMode, Solution
 from .geo_formats import write_geojson, write_kml
-from .sbet import write_sbet
+from .sbet import write_sbet, write_smrmsg
 from .traj_csv import write_trajectory_csv
 
 
@@ -18,6 +18,7 @@ class ExportFormat(enum.Enum):
     GEOJSON = "geojson"  # FeatureCollection with one LineString
     KML = "kml"  # gx:Track with times, plus a LineString
     SBET = "sbet"  # Applanix binary, 17 float64 per record
+    SMRMSG = "smrmsg"  # the SBET's accuracy file (POSPac smrmsg), 10 float64 per record
 
 
 def decimate(solutions: Sequence[Solution], interval_s: float) -> list[Solution]:
@@ -48,6 +49,8 @@ def write_trajectory(fmt: str | ExportFormat, path: Path, solutions: Sequence[So
         return write_trajectory_csv(path, solutions, week=week)
     if fmt is ExportFormat.SBET:
         return write_sbet(path, solutions)
+    if fmt is ExportFormat.SMRMSG:
+        return write_smrmsg(path, solutions)
     if fmt is ExportFormat.GEOJSON:
         write_geojson(path, solutions, name=path.stem, week=week)
     else:

@@ -22,6 +22,12 @@ An SBET file has no header: it is a run of 136-byte records, each 17 little-endi
 16  z_body_ang_rate     rad/s
 ==  ==================  ======  ============================================================
 
+Its companion, the accuracy file POSPac writes beside it (``smrmsg_*.out``, read by LiDAR tools
+and PDAL's ``readers.smrmsg``), is a run of 80-byte records, each 10 little-endian float64:
+time (seconds of the GPS week), north, east and down position RMS (m), north, east and down
+velocity RMS (m/s), roll, pitch and heading RMS (arc minutes): :func:`write_smrmsg` writes the
+filter's (or smoother's) 1-sigma values there.
+
 Our wander angle ``alpha`` (:mod:`surveynav.conventions`) rotates the n-frame x axis clockwise
 *from* north; Applanix's rotates north *from* the wander x axis, so ``wander_angle = -alpha`` and
 ``platform_heading = heading - alpha``. Velocities are the n-frame (wander) components:
@@ -46,6 +52,13 @@ FIELDS = ("time", "latitude", "longitude", "altitude", "x_velocity", "y_velocity
           "z_body_accel", "x_body_ang_rate", "y_body_ang_rate", "z_body_ang_rate")
 DTYPE = np.dtype([(name, "<f8") for name in FIELDS])
 RECORD_BYTES = DTYPE.itemsize  # 136
+
+
+SMRMSG_FIELDS = ("time", "north_position_rms", "east_position_rms", "down_position_rms",
+                 "north_velocity_rms", "east_velocity_rms", "down_velocity_rms", "roll_rms",
+                 "pitch_rms", "heading_rms")
+SMRMSG_DTYPE = np.dtype([(name, "<f8") for name in SMRMSG_FIELDS])
+ARCMIN_PER_RAD = 60.0 * 180.0 / math.pi
 
 
 def _mat_gb(roll: float, pitch: float, heading: float) -> np.ndarray:
@@ -94,6 +107,29 @@ def read_sbet(path: str | Path) -> np.ndarray:
         raise ValueError(f"{path}: {len(data)} bytes is not a whole number of "
                          f"{RECORD_BYTES}-byte SBET records")
     return np.frombuffer(data, dtype=DTYPE)
+
+
+def smrmsg_record(sol: Solution) -> tuple[float, ...]:
+    """The 10 smrmsg values of one solution: its 1-sigma position (m), velocity (m/s) and
+    roll, pitch, heading (arc minutes)."""
+    return (seconds_of_week(sol.t), *sol.sigma_pos_ned, *sol.sigma_vel_ned,
+            *(a * ARCMIN_PER_RAD for a in sol.sigma_att))
+
+
+def write_smrmsg(path: str | Path, solutions: Iterable[Solution]) -> int:
+    """Write the solutions' sigmas as an smrmsg accuracy file; returns the number of records."""
+    rows = [smrmsg_record(s) for s in solutions]
+    Path(path).write_bytes(np.array(rows, dtype="<f8").reshape(-1, len(SMRMSG_FIELDS)).tobytes())
+    return len(rows)
+
+
+def read_smrmsg(path: str | Path) -> np.ndarray:
+    """Read an smrmsg file into a structured array with the fields of :data:`SMRMSG_FIELDS`."""
+    data = Path(path).read_bytes()
+    if len(data) % SMRMSG_DTYPE.itemsize:
+        raise ValueError(f"{path}: {len(data)} bytes is not a whole number of "
+                         f"{SMRMSG_DTYPE.itemsize}-byte smrmsg records")
+    return np.frombuffer(data, dtype=SMRMSG_DTYPE)
 
 
 def true_heading(records: np.ndarray) -> np.ndarray:
