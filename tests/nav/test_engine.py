@@ -370,3 +370,22 @@ def test_a_long_imu_gap_restarts_the_filter_instead_of_corrupting_it():
     assert all(math.isfinite(x) for x in (out[-1].lat, out[-1].lon, out[-1].h))
     d = earth.ned_offset(tr.lat[i], tr.lon[i], tr.h[i], out[-1].lat, out[-1].lon, out[-1].h)
     assert math.hypot(d[0], d[1]) < 100.0  # held where it was, not carried 3 h along
+
+
+def test_a_good_aligning_fix_makes_the_first_mode_dgps_ins():
+    """The fix the static alignment took its position from counts for the mode: with a good
+    DGPS fix the first solutions are DGPS/INS (they were INS/VMS until the next fix, a second of
+    dead reckoning shown at every start, and under `previous` a re-initialization at that fix);
+    with a fix below the quality threshold they are not."""
+    import dataclasses
+
+    drive = _drive()
+    eng, sols = _baseline(Strategy.PREVIOUS)
+    first = next(s for s in sols if s is not None)
+    assert first.mode is NavMode.DGPS_INS
+    assert not [st.t for st in eng.history if st.reset and st.t < first.t + 5.0]
+    # only plain GPS fixes (quality 1) while the config asks for DGPS (2): never DGPS-aided
+    plain = [dataclasses.replace(f, quality=1) for f in drive.gnss]
+    _, sols = _run(drive, _config(drive), gnss=plain)
+    first = next(s for s in sols if s is not None)
+    assert first.mode is NavMode.INS_VMS
