@@ -107,11 +107,15 @@ def test_signal_finishes_the_log_and_exits_0(tmp_path, sig):
     (log,) = list((tmp_path / "runs").glob("*.mcap"))
     info = summarize(log)
     assert info["complete"]
-    # status at its configured 1 Hz although the watchdog (WATCHDOG_USEC 1 s) is pinged at 2 Hz
-    assert info["channels"]["status"]["messages"] >= 2
-    assert info["channels"]["status"]["rate_hz"] < 1.5
+    # status at its configured 1 Hz although the watchdog (WATCHDOG_USEC 1 s) is pinged at 2 Hz;
+    # a status is also published at each mode change (logged on the "mode" channel) and at the
+    # stop, which a rate over a run this short must not count (it made this flaky)
+    events = info["channels"].get("mode", {}).get("messages", 0) + 1
+    periodic = info["channels"]["status"]["messages"] - events
+    assert periodic >= 2
+    assert periodic <= info["duration_s"] + 1.5  # 1 Hz; at 2 Hz about twice that
     pings = sum(m.count("WATCHDOG=1") for m in said)
-    assert pings >= 1.5 * info["channels"]["status"]["messages"] - 2
+    assert pings >= 1.5 * periodic - 2
     # (a UDP port silent for 2 s is rebound, as a vanished bridge would be: a few may be lost)
     assert info["channels"]["imu"]["messages"] >= 50
 
