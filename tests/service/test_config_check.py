@@ -183,3 +183,20 @@ def test_config_files_that_are_not_utf8_toml_are_one_error_line(tmp_path, capsys
     for folder in (str(tmp_path), ""):
         assert cli.main(["run", "--config", folder, "--check"]) == 2
         assert "is a folder, not a TOML file" in capsys.readouterr().err
+
+
+def test_an_outputs_point_is_named_and_read_by_the_daemons_settings(tmp_path):
+    """[outputs.*] lever_arm_m reaches the outputs' configs through the daemon's settings, and
+    the check says where each output reports."""
+    path = _config(tmp_path, "/dev/surveynav-no-such-tty", str(tmp_path / "runs"), extra="""
+[outputs.gpsd]
+enabled = true
+lever_arm_m = [1.2, 0.0, -1.5]
+[outputs.nmea]
+enabled = true
+""")
+    settings = load_settings(path)
+    assert settings.gpsd.lever_arm_m == (1.2, 0.0, -1.5) and settings.nmea.lever_arm_m == (0, 0, 0)
+    lines = {x.part: x for x in check_lines(settings)}
+    assert "at the point [1.2, 0, -1.5] m (x fwd, y right, z down) from the IMU" in lines["gpsd"].what
+    assert "from the IMU" not in lines["nmea"].what

@@ -103,3 +103,20 @@ def non_negative_int(value: str) -> int:
     if n < 0:
         raise argparse.ArgumentTypeError(f"{value!r}: must be 0 or more")
     return n
+
+
+def lever_arm(value: str) -> tuple[float, float, float]:
+    """``X,Y,Z`` in m, body frame: three finite numbers, each within 100 m."""
+    from ..outputs.reference_point import check_lever_arm
+
+    parts = value.split(",")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        arm = (float(parts[0]), float(parts[1]), float(parts[2]))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r}: expected X,Y,Z in m, e.g. 1.2,0,-1.5") from None
+    problem = check_lever_arm(arm)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{value!r}: {problem}")
+    return arm

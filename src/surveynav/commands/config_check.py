@@ -33,6 +33,14 @@ def _serial_device(url: str) -> Path | None:
     return Path(parts.path) if parts.scheme == "serial" else None
 
 
+def _point(lever_arm_m) -> str:
+    """Where an output reports, if not at the IMU."""
+    if not any(lever_arm_m):
+        return ""
+    arm = ", ".join(f"{x:g}" for x in lever_arm_m)
+    return f", at the point [{arm}] m (x fwd, y right, z down) from the IMU"
+
+
 def _device_warning(device: Path | None) -> str | None:
     if device is None or device.exists():
         return None
@@ -120,14 +128,14 @@ def check_lines(settings: Settings) -> list[Line]:
                         f"{pub.status_rate_hz:g} Hz"))
     gpsd = s.gpsd
     lines.append(Line("gpsd", f"gpsd protocol on {gpsd.bind}:{gpsd.port}, {gpsd.rate_hz:g} Hz"
-                      if gpsd.enabled else "off"))
+                      + _point(gpsd.lever_arm_m) if gpsd.enabled else "off"))
     n = s.nmea
     if n.enabled:
         where = [f"TCP {n.bind}:{n.port}"] if n.port is not None else []
         if n.serial_device:
             where.append(f"serial {n.serial_device} @ {n.baud}")
         lines.append(Line("nmea", f"{', '.join(n.sentences)} at {n.rate_hz:g} Hz on "
-                          + " and ".join(where),
+                          + " and ".join(where) + _point(n.lever_arm_m),
                           _device_warning(Path(n.serial_device)) if n.serial_device
                           and "://" not in n.serial_device else None))
     else:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .argtypes import non_negative_int, non_negative_seconds, output_file
+from .argtypes import lever_arm, non_negative_int, non_negative_seconds, output_file
 from .smooth import add_run_arguments, run_options
 
 HELP = "write a trajectory as csv, geojson, kml, sbet or smrmsg"
@@ -23,6 +23,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="FILE", required=True, type=output_file, help="file to write")
     parser.add_argument("--interval", type=non_negative_seconds, default=0.0, metavar="S",
                         help="keep one solution per S seconds (default 0: all)")
+    parser.add_argument("--lever-arm", type=lever_arm, default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
+                        help="report the point X,Y,Z m from the IMU in the body frame (x forward, "
+                             "y right, z down), e.g. the LiDAR's origin, instead of the IMU "
+                             "(default 0,0,0: the IMU; a negative X needs the = form: "
+                             "--lever-arm=-1.5,0,0)")
     parser.add_argument("--gps-week", type=non_negative_int, default=None, metavar="WEEK",
                         help="GPS week of times given in seconds of the week (data sets and their "
                              "CSVs), for the UTC dates in CSV, GeoJSON and KML (default: the data "
@@ -39,6 +44,10 @@ def run(args: argparse.Namespace) -> int:
                           record_history=method is not SmootherMethod.FORWARD)
     pp.require_solutions(run_, run_options(args), Path(args.input))
     solutions = decimate(pp.smooth(run_, method), args.interval)
+    if any(args.lever_arm):
+        from ..outputs.reference_point import at_point
+
+        solutions = [at_point(s, args.lever_arm) for s in solutions]
     week = _gps_week(args, run_, solutions)
     if args.format == "sbet" and solutions and all(s.accel_body == (0.0, 0.0, 0.0) for s in solutions):
         # a `process` CSV has no specific force (gravity alone is ~9.8 m/s^2): the CSV lacks them

@@ -28,6 +28,7 @@ from ..types import GnssFix, NavMode, Solution
 from . import gpsd_json
 from .gpstime import LEAP_SECONDS, iso_utc
 from .live_common import GeoidSeparation, RateGate, is_finite
+from .reference_point import at_point, check_lever_arm
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,9 @@ class GpsdConfig:
     # m, used for altMSL until the receiver reports its own; None: unknown (no altMSL sent)
     geoid_separation_m: float | None = None
     gps_week: int = 0  # GPS week for data stamped in seconds of the week (replays)
+    # m, body frame (x fwd, y right, z down), IMU -> the point this output reports
+    # (reference_point.py); zero: the IMU
+    lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # s, GPS - UTC for the times clients see; not a key of [outputs.gpsd]: the daemon sets it
     # from [gnss] leap_seconds, so that input and output agree on UTC
     leap_seconds: int = LEAP_SECONDS
@@ -64,7 +68,11 @@ class GpsdConfig:
             device=section.str("device", "surveynav"),
             geoid_separation_m=section.float("geoid_separation_m", None, min=-200.0, max=200.0),
             gps_week=section.int("gps_week", 0, min=0),
+            lever_arm_m=section.vec3("lever_arm_m", (0.0, 0.0, 0.0)),
         )
+        problem = check_lever_arm(cfg.lever_arm_m)
+        if problem:
+            raise section.error("lever_arm_m", list(cfg.lever_arm_m), problem)
         section.finish()
         return cfg
 
@@ -159,6 +167,7 @@ class GpsdServer:
             self.stats.dropped += 1
             return
         cfg = self.config
+        solution = at_point(solution, cfg.lever_arm_m)
         sep = self._geoid.update(fix)
         latest = self._latest
         when = {"week": cfg.gps_week, "leap_seconds": cfg.leap_seconds}

@@ -32,6 +32,7 @@ from ..transports.backoff import Backoff
 from ..types import FixQuality, GnssFix, NavMode, Solution
 from .gpstime import LEAP_SECONDS, gps_to_utc
 from .live_common import GeoidSeparation, RateGate, is_dead_reckoning, is_finite, track_deg
+from .reference_point import at_point, check_lever_arm
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +56,9 @@ class NmeaConfig:
     # m, GGA field 11 until the receiver reports its own; None: unknown (see solution_sentences)
     geoid_separation_m: float | None = None
     gps_week: int = 0  # GPS week for data stamped in seconds of the week (replays)
+    # m, body frame (x fwd, y right, z down), IMU -> the point this output reports
+    # (reference_point.py); zero: the IMU
+    lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # s, GPS - UTC of the sentences' times; not a key of [outputs.nmea]: the daemon sets it
     # from [gnss] leap_seconds, so that input and output agree on UTC
     leap_seconds: int = LEAP_SECONDS
@@ -79,7 +83,11 @@ class NmeaConfig:
             sentences=sentences,
             geoid_separation_m=section.float("geoid_separation_m", None, min=-200.0, max=200.0),
             gps_week=section.int("gps_week", 0, min=0),
+            lever_arm_m=section.vec3("lever_arm_m", (0.0, 0.0, 0.0)),
         )
+        problem = check_lever_arm(cfg.lever_arm_m)
+        if problem:
+            raise section.error("lever_arm_m", list(cfg.lever_arm_m), problem)
         if cfg.enabled and cfg.serial_device is not None:
             import serial  # pyserial's own check of a URL (socket://, rfc2217://...), no open
 
@@ -291,7 +299,8 @@ class NmeaOutput:
             self._server = None
 
     def sentences(self, solution: Solution, fix: GnssFix | None) -> list[bytes]:
-        """This output's sentences for one solution (no rate limit; also feeds gpsd's nmea watch)."""
+        """This output's sentences for one solution as given (no rate limit, no lever arm: the
+        caller moves it; also feeds gpsd's nmea watch, with the gpsd output's point)."""
         cfg = self.config
         return solution_sentences(solution, fix, talker=cfg.talker,
                                   geoid_sep_m=self._geoid.update(fix),
@@ -320,7 +329,7 @@ class NmeaOutput:
         if not is_finite(solution):
             self.stats.dropped += 1
             return
-        data = b"".join(self.sentences(solution, fix))
+        data = b"".join(self.sentences(at_point(solution, self.config.lever_arm_m), fix))
         if not data:
             return
         self.stats.epochs += 1

@@ -44,6 +44,7 @@ from typing import Iterable
 import numpy as np
 
 from ..nav.earth import gravity
+from ..nav.rotation import dcm_from_euler
 from ..types import Solution
 from .gpstime import seconds_of_week
 
@@ -61,17 +62,6 @@ SMRMSG_DTYPE = np.dtype([(name, "<f8") for name in SMRMSG_FIELDS])
 ARCMIN_PER_RAD = 60.0 * 180.0 / math.pi
 
 
-def _mat_gb(roll: float, pitch: float, heading: float) -> np.ndarray:
-    """Body -> NED direction cosine matrix of 3-2-1 Euler angles (rad)."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    ch, sh = math.cos(heading), math.sin(heading)
-    return np.array([
-        [cp * ch, sr * sp * ch - cr * sh, cr * sp * ch + sr * sh],
-        [cp * sh, sr * sp * sh + cr * ch, cr * sp * sh - sr * ch],
-        [-sp, sr * cp, cr * cp],
-    ])
-
-
 def sbet_record(sol: Solution) -> tuple[float, ...]:
     """The 17 SBET values of one solution (see the module table)."""
     alpha = sol.wander_angle
@@ -81,7 +71,7 @@ def sbet_record(sol: Solution) -> tuple[float, ...]:
     # read from a `process --out` CSV has no specific force (all exactly 0, which no vehicle on
     # the ground measures): write 0 rather than gravity alone, which would be a 9.8 m/s^2 lie.
     if any(sol.accel_body):
-        g_b = _mat_gb(sol.roll, sol.pitch, sol.heading).T @ np.array(
+        g_b = dcm_from_euler(sol.roll, sol.pitch, sol.heading).T @ np.array(
             [0.0, 0.0, gravity(sol.lat, sol.h)])
         acc = np.asarray(sol.accel_body) + g_b
     else:
