@@ -214,3 +214,7 @@ def test_a_truth_that_misses_the_run_is_warned_of(dataset, tmp_path, capsys):
     assert cli.main(["process", str(dataset), "--out", str(tmp_path / "s.csv"),
                      "--no-progress"]) == 0
     assert "warning" not in capsys.readouterr().err
+    empty = tmp_path / "empty.txt"
+    empty.write_text("")  # was an IndexError traceback
+    assert cli.main(["process", str(dataset), "--truth", str(empty), "--no-progress"]) == 2
+    assert "no epochs in this truth file" in capsys.readouterr().err

@@ -307,6 +307,8 @@ def read_gnss(path: Path, status_path: Path, t_ref: float | None = None) -> list
 def read_truth(path: Path, t_ref: float | None = None) -> Truth:
     """Read a KF-GINS truth.nav style file (11 columns, degrees)."""
     d = _clean(path, read_table(path, (11,)), tcol=1, t_ref=t_ref)
+    if not len(d):
+        raise DatasetError(f"{path}: no epochs in this truth file")
     return Truth(t=d[:, 1].copy(), lat=d[:, 2] * DEG, lon=d[:, 3] * DEG, h=d[:, 4].copy(),
                  vel_ned=d[:, 5:8].copy(), roll=d[:, 8] * DEG, pitch=d[:, 9] * DEG,
                  heading=np.mod(d[:, 10] * DEG, 2.0 * math.pi))

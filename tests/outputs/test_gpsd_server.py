@@ -361,3 +361,9 @@ def test_watch_flags_not_named_keep_their_values_as_in_gpsd():
     server._clients.add(raw)
     reply = watch(raw, '{"enable":true,"nmea":true}')  # gpspipe -r
     assert (reply["json"], reply["nmea"]) == (False, True) and streams(raw) == (False, True)
+    # JSON switched off stays off: a bare enable means JSON only before either was chosen
+    quiet = _Client(_Buffered())  # type: ignore[arg-type]
+    server._clients.add(quiet)
+    watch(quiet, '{"enable":true,"json":false}')
+    reply = watch(quiet, '{"enable":true}')
+    assert (reply["enable"], reply["json"], reply["nmea"]) == (True, False, False)

@@ -114,3 +114,15 @@ def test_a_log_a_crash_cut_short_is_processed_with_a_warning(logged, tmp_path, c
         assert "bytes after it unread" in err
         assert main([command, str(log), *extra, "--no-progress"]) == 0, command
         assert "without its summary" not in capsys.readouterr().err
+    # cut inside its first chunk: no IMU sample at all, and the error says why
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with open(log, "rb") as fh:
+        first_end = next(fh.tell() for rec in StreamReader(fh, emit_chunks=True).records
+                         if isinstance(rec, Chunk))
+    early = tmp_path / "early.mcap"
+    early.write_bytes(data[:first_end - 16])
+    assert main(["process", str(early), "--out", str(tmp_path / "e.csv"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "no IMU samples" in err and "early.mcap ends without its summary" in err, err

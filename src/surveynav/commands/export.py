@@ -45,8 +45,13 @@ def run(args: argparse.Namespace) -> int:
     pp.require_solutions(run_, run_options(args), Path(args.input))
     solutions = decimate(pp.smooth(run_, method), args.interval)
     if any(args.lever_arm):
-        from ..outputs.reference_point import at_point
+        from ..outputs.reference_point import at_point, has_body_rate
 
+        if solutions and not any(has_body_rate(s) for s in solutions):
+            print("surveynav export: warning: the input carries no body rates (a `process` "
+                  "solution CSV): --lever-arm moves the position, but the velocity stays the "
+                  "IMU's (the rotation's share, w x l, is unknown); export from the data set or "
+                  "log, or from an `export --format csv` file, to have it", file=sys.stderr)
         solutions = [at_point(s, args.lever_arm) for s in solutions]
     week = _gps_week(args, run_, solutions)
     if args.format == "sbet" and solutions and all(s.accel_body == (0.0, 0.0, 0.0) for s in solutions):

@@ -36,7 +36,7 @@ from .engine_config import EngineConfig, OdometerKind
 from .engine_setup import initial_p_diag, process_noise, static_alignment_p_diag
 from .engine_updates import EngineUpdates
 from .filter import ErrorStateFilter, FilterStep
-from .modes import ModeLogic, StillDetector, dgps_good, observations, reinitializes
+from .modes import ModeLogic, StillDetector, observations, reinitializes
 from .states import N_STATES, VMS, S
 from .strapdown import Mechanization, nav_state_from_geodetic
 from .vms import VmsConditioner, VmsObs
@@ -169,9 +169,7 @@ class Engine(EngineUpdates):
         # does: a good one makes the first mode DGPS/INS, not INS/VMS until the next fix (a
         # second of dead reckoning reported at every start; under `previous` also a
         # re-initialization at that next fix).
-        cfg = self.config
-        self._logic.usable(fix.t, dgps_good(fix, cfg.gnss_min_quality, cfg.gnss_max_pdop,
-                                            cfg.gnss_max_correction_age_s, cfg.gnss_min_sats))
+        self._register_fix(fix)
 
     # ------------------------------------------------------------------ inputs -----------------
     def add_gnss(self, f: GnssFix) -> None:

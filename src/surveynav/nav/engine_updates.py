@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..types import InnovationStats, Solution, new_solution
+from ..types import GnssFix, InnovationStats, Solution, new_solution
 from . import earth
 from . import error_model as em
 from . import measurements as ms
@@ -29,13 +29,10 @@ class EngineUpdates:
     # ------------------------------------------------------------------ due measurements -------
     def _take_due(self, t: float):
         """Pop the queued fixes and VMS observations valid at or before t; register the fixes."""
-        cfg = self.config
         fixes = []
         while self._gnss_q and self._gnss_q[0].t <= t:
             f = self._gnss_q.pop(0)
-            good = dgps_good(f, cfg.gnss_min_quality, cfg.gnss_max_pdop,
-                             cfg.gnss_max_correction_age_s, cfg.gnss_min_sats)
-            if self._logic.usable(f.t, good):
+            if self._register_fix(f):
                 fixes.append(f)
             if f.vel_ned is not None and math.hypot(f.vel_ned[0], f.vel_ned[1]) > 1.0:
                 self._moved = True
@@ -43,6 +40,13 @@ class EngineUpdates:
         while self._vms_q and self._vms_q[0].t <= t:
             vms.append(self._vms_q.pop(0))
         return fixes, vms
+
+    def _register_fix(self, f: GnssFix) -> bool:
+        """Tell the mode logic of a fix; True if it is good DGPS usable as a measurement now."""
+        cfg = self.config
+        good = dgps_good(f, cfg.gnss_min_quality, cfg.gnss_max_pdop,
+                         cfg.gnss_max_correction_age_s, cfg.gnss_min_sats)
+        return self._logic.usable(f.t, good)
 
     def _course_init(self, fixes) -> None:
         """Heading from the GNSS course when it is too uncertain for the EKF's linearization

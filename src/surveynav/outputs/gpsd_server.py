@@ -28,7 +28,7 @@ from ..types import GnssFix, NavMode, Solution
 from . import gpsd_json
 from .gpstime import LEAP_SECONDS, iso_utc
 from .live_common import GeoidSeparation, RateGate, is_finite
-from .reference_point import at_point, check_lever_arm
+from .reference_point import at_point, lever_arm_from_toml
 
 log = logging.getLogger(__name__)
 
@@ -68,11 +68,8 @@ class GpsdConfig:
             device=section.str("device", "surveynav"),
             geoid_separation_m=section.float("geoid_separation_m", None, min=-200.0, max=200.0),
             gps_week=section.int("gps_week", 0, min=0),
-            lever_arm_m=section.vec3("lever_arm_m", (0.0, 0.0, 0.0)),
+            lever_arm_m=lever_arm_from_toml(section),
         )
-        problem = check_lever_arm(cfg.lever_arm_m)
-        if problem:
-            raise section.error("lever_arm_m", list(cfg.lever_arm_m), problem)
         section.finish()
         return cfg
 
@@ -92,6 +89,7 @@ class _Client:
     watch: bool = False
     json: bool = False
     nmea: bool = False
+    chosen: bool = False  # a ?WATCH has named json or nmea on this connection
 
     def send(self, obj: dict | bytes, stats: ServerStats) -> None:
         """A JSON object as one line, or bytes (a line from :func:`json_line`, or an NMEA
@@ -280,13 +278,15 @@ class GpsdServer:
             return False
         client.watch = bool(params.get("enable", True))
         # As gpsd ("nodefault"): json and nmea keep their earlier values unless named, so a
-        # second ?WATCH={"nmea":true} adds NMEA to JSON; enabling a watch with neither on and
-        # json not named means json.
+        # second ?WATCH={"nmea":true} adds NMEA to JSON. A connection that has never named
+        # either gets JSON from a bare enable (what libgps asks for anyway).
         if "json" in params:
             client.json = bool(params["json"])
         if "nmea" in params:
             client.nmea = bool(params["nmea"])
-        if client.watch and not client.json and not client.nmea and "json" not in params:
+        if "json" in params or "nmea" in params:
+            client.chosen = True
+        elif client.watch and not client.chosen:
             client.json = True
         return True
 

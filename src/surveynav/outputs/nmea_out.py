@@ -32,7 +32,7 @@ from ..transports.backoff import Backoff
 from ..types import FixQuality, GnssFix, NavMode, Solution
 from .gpstime import LEAP_SECONDS, gps_to_utc
 from .live_common import GeoidSeparation, RateGate, is_dead_reckoning, is_finite, track_deg
-from .reference_point import at_point, check_lever_arm
+from .reference_point import at_point, lever_arm_from_toml
 
 log = logging.getLogger(__name__)
 
@@ -83,11 +83,8 @@ class NmeaConfig:
             sentences=sentences,
             geoid_separation_m=section.float("geoid_separation_m", None, min=-200.0, max=200.0),
             gps_week=section.int("gps_week", 0, min=0),
-            lever_arm_m=section.vec3("lever_arm_m", (0.0, 0.0, 0.0)),
+            lever_arm_m=lever_arm_from_toml(section),
         )
-        problem = check_lever_arm(cfg.lever_arm_m)
-        if problem:
-            raise section.error("lever_arm_m", list(cfg.lever_arm_m), problem)
         if cfg.enabled and cfg.serial_device is not None:
             import serial  # pyserial's own check of a URL (socket://, rfc2217://...), no open
 

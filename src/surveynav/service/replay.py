@@ -90,7 +90,9 @@ def load_mcap_dataset(path: str | Path) -> McapDataset:
         with collector_paused():  # parsing makes no reference cycles
             got = _collect(parts, channels, _Collected())
     if not got.imu:
-        raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log")
+        cut = "".join(f"; {part.name} ends without its summary, {unread} bytes after its last "
+                      "whole chunk unread (a crash early in the run?)" for part, unread in got.cut_short)
+        raise DatasetError(f"{path}: no IMU samples were fed to the engine in this log{cut}")
     for lst in (got.imu, got.gnss, got.wheel, got.odometer):
         lst.sort(key=_time)  # stable: the arrival order on equal times
     feed = recipe.get("feed")
