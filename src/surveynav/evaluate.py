@@ -252,9 +252,7 @@ def truth_warnings(truth, solutions, figures: dict) -> list[str]:
     base), or it covers none of the moving part. [] when figures were computed, or no truth."""
     if truth is None or not solutions or figures.get("evaluated_epochs"):
         return []
-    t = np.asarray(truth.t, dtype=float)
-    if not t.size:
-        return ["the truth file has no epochs: no accuracy figures"]
+    t = np.asarray(truth.t, dtype=float)  # never empty: read_truth refuses an empty file
     a, b = solutions[0].t, solutions[-1].t
     if t[-1] < a or t[0] > b:
         return [f"the truth (GPS s {t[0]:.3f} to {t[-1]:.3f}) does not overlap the solutions "
