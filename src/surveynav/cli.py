@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "process": ("surveynav.commands.process", "run the filter over a data set folder or an MCAP log"),
     "experiment": ("surveynav.commands.experiment", "reproduce an experiment (paper: Kumagai 2002)"),
     "smooth": ("surveynav.commands.smooth", "forward/backward/RTS smoothing of a whole record"),
-    "export": ("surveynav.commands.export", "write a trajectory as csv, geojson, kml, sbet or smrmsg"),
+    "export": ("surveynav.commands.export", "write a trajectory as csv, geojson, kml, sbet, smrmsg or nmea"),
     "report": ("surveynav.commands.report", "plots and a one-page summary of a run"),
     "decode": ("surveynav.commands.decode", "decode a capture (nmea, rtcm3, xsens, kvh, ch10, can) to JSON"),
     "log": ("surveynav.commands.log", "inspect raw MCAP logs (surveynav log info FILE)"),

@@ -21,7 +21,7 @@ def solution_csv(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("fmt", ["csv", "geojson", "kml", "sbet", "smrmsg"])
+@pytest.mark.parametrize("fmt", ["csv", "geojson", "kml", "sbet", "smrmsg", "nmea"])
 def test_export_formats(tmp_path, solution_csv, fmt):
     out = tmp_path / f"track.{fmt}"
     assert main(["export", str(solution_csv), "--format", fmt, "--out", str(out),
@@ -38,6 +38,9 @@ def test_export_formats(tmp_path, solution_csv, fmt):
         assert len(json.loads(out.read_text())["features"][0]["geometry"]["coordinates"]) == 20
     elif fmt == "kml":
         ET.parse(out)
+    elif fmt == "nmea":  # no receiver fixes in a solution CSV: GGA quality 1 while aided
+        lines = out.read_bytes().split(b"\r\n")[:-1]
+        assert len(lines) == 6 * 20 and lines[0].startswith(b"$GNGGA") and b",1,00," in lines[0]
     else:
         assert len(out.read_text().splitlines()) == 21
 
@@ -195,3 +198,40 @@ def test_smrmsg_matches_the_sbet_record_for_record(tmp_path):
     fwd, rts = (np.hypot(rms[m]["north_position_rms"], rms[m]["east_position_rms"]).max()
                 for m in ("forward", "rts"))
     assert rts < fwd / 2
+
+
+def test_export_nmea_log_of_a_data_set(tmp_path):
+    """An NMEA 0183 log of the post-processed trajectory: every sentence parses with a good
+    checksum (pynmeagps), GGA carries the exported positions and UTC times of the CSV export of
+    the same flags, the receiver's quality (DGPS) while aided and 6 in a GNSS outage."""
+    import math
+
+    import pynmeagps
+
+    from surveynav.dataset import write_dataset
+    from surveynav.sim.drive import simulate
+    from surveynav.sim.scenario import load_scenario
+    from surveynav.solution_io import read_solutions_csv
+
+    folder = tmp_path / "ds"
+    write_dataset(simulate(load_scenario("short"), seed=5), folder)
+    flags = ["--interval", "1", "--no-progress", "--method", "rts", "--gnss-outages", "100:120"]
+    assert main(["export", str(folder), "--format", "nmea", "--out", str(tmp_path / "t.nmea"),
+                 *flags]) == 0
+    assert main(["export", str(folder), "--format", "csv", "--out", str(tmp_path / "t.csv"),
+                 *flags]) == 0
+    raw = (tmp_path / "t.nmea").read_bytes()
+    assert raw.endswith(b"\r\n")
+    msgs = [pynmeagps.NMEAReader.parse(line, validate=pynmeagps.VALCKSUM)
+            for line in raw.split(b"\r\n")[:-1]]
+    ggas = [m for m in msgs if m.msgID == "GGA"]
+    sols = read_solutions_csv(tmp_path / "t.csv")
+    rows = [line.split(",") for line in (tmp_path / "t.csv").read_text().splitlines()[1:]]
+    assert len(ggas) == len(sols) > 50 and len(msgs) == 6 * len(ggas)
+    for gga, sol, row in zip(ggas, sols, rows):
+        assert gga.lat == pytest.approx(math.degrees(sol.lat), abs=2e-9)
+        assert gga.lon == pytest.approx(math.degrees(sol.lon), abs=2e-9)
+        assert gga.time.strftime("%H:%M:%S") == row[23][11:19]  # the CSV's utc column
+    qualities = {(s.mode.value, g.quality) for s, g in zip(sols, ggas)}
+    assert ("DGPS_INS", 2) in qualities and ("INS_VMS", 6) in qualities, qualities
+    assert all(q == 6 for m, q in qualities if m != "DGPS_INS")

@@ -1,4 +1,4 @@
-"""`surveynav export`: a trajectory as CSV, GeoJSON, KML or Applanix SBET (and its smrmsg)."""
+"""`surveynav export`: a trajectory as CSV, GeoJSON, KML, Applanix SBET (and its smrmsg) or NMEA."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 from .argtypes import lever_arm, non_negative_int, non_negative_seconds, output_file
 from .smooth import add_run_arguments, run_options
 
-HELP = "write a trajectory as csv, geojson, kml, sbet or smrmsg"
-FORMATS = ("csv", "geojson", "kml", "sbet", "smrmsg")
+HELP = "write a trajectory as csv, geojson, kml, sbet, smrmsg or nmea"
+FORMATS = ("csv", "geojson", "kml", "sbet", "smrmsg", "nmea")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output format: csv (header with units), geojson (LineString), kml "
                              "(gx:Track), sbet (Applanix, 17 float64 a record), smrmsg (the "
                              "sbet's accuracy file: 1-sigma position m, velocity m/s, roll, pitch, "
-                             "heading arc minutes; same times as an sbet of the same flags)")
+                             "heading arc minutes; same times as an sbet of the same flags), nmea "
+                             "(an NMEA 0183 log, GGA RMC VTG GST HDT ZDA per solution: give "
+                             "--interval, e.g. 0.1)")
     parser.add_argument("--out", metavar="FILE", required=True, type=output_file, help="file to write")
     parser.add_argument("--interval", type=non_negative_seconds, default=0.0, metavar="S",
                         help="keep one solution per S seconds (default 0: all)")
@@ -60,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
               "wander angle (a `process` solution CSV): the SBET has 0 there; export from the "
               "data set or log, or from an `export --format csv` file, to have them",
               file=sys.stderr)
-    count = write_trajectory(args.format, Path(args.out), solutions, week=week)
+    fixes = getattr(run_.dataset, "gnss", None) or ()
+    count = write_trajectory(args.format, Path(args.out), solutions, week=week, fixes=fixes)
     print(f"{count} {method.value} solutions -> {args.out} ({args.format})")
     return 0
 

@@ -7,8 +7,9 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-from ..types import NavMode, Solution
+from ..types import GnssFix, NavMode, Solution
 from .geo_formats import write_geojson, write_kml
+from .nmea_out import write_nmea_file
 from .sbet import write_sbet, write_smrmsg
 from .traj_csv import write_trajectory_csv
 
@@ -19,6 +20,7 @@ class ExportFormat(enum.Enum):
     KML = "kml"  # gx:Track with times, plus a LineString
     SBET = "sbet"  # Applanix binary, 17 float64 per record
     SMRMSG = "smrmsg"  # the SBET's accuracy file (POSPac smrmsg), 10 float64 per record
+    NMEA = "nmea"  # NMEA 0183 log: GGA, RMC, VTG, GST, HDT, ZDA per solution
 
 
 def decimate(solutions: Sequence[Solution], interval_s: float) -> list[Solution]:
@@ -41,10 +43,13 @@ def decimate(solutions: Sequence[Solution], interval_s: float) -> list[Solution]
 
 
 def write_trajectory(fmt: str | ExportFormat, path: Path, solutions: Sequence[Solution], *,
-                     week: int = 0) -> int:
-    """Write ``solutions`` in ``fmt``; returns the number of points written."""
+                     week: int = 0, fixes: Sequence[GnssFix] = ()) -> int:
+    """Write ``solutions`` in ``fmt``; returns the number of points written. ``fixes`` (the
+    receiver's, time-ordered) fill NMEA's GGA fields that come from the receiver."""
     fmt = ExportFormat(fmt)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if fmt is ExportFormat.NMEA:
+        return write_nmea_file(path, solutions, fixes, week=week)
     if fmt is ExportFormat.CSV:
         return write_trajectory_csv(path, solutions, week=week)
     if fmt is ExportFormat.SBET:

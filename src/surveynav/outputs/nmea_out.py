@@ -20,6 +20,7 @@ cut is written first the next time).
 from __future__ import annotations
 
 import asyncio
+import bisect
 import logging
 import math
 import os
@@ -98,8 +99,9 @@ class NmeaConfig:
 
 def solution_sentences(sol: Solution, fix: GnssFix | None, *, talker: str = "GN",
                        geoid_sep_m: float | None = None, sentences=SENTENCES, week: int = 0,
-                       leap_seconds: int = LEAP_SECONDS) -> list[bytes]:
-    """The NMEA sentences of one fused solution (none while aligning).
+                       leap_seconds: int | None = LEAP_SECONDS) -> list[bytes]:
+    """The NMEA sentences of one fused solution (none while aligning); ``leap_seconds`` None:
+    the value in force at the solution's date (post-processing).
 
     GGA's HDOP, satellites, age and station are the receiver's (``fix``, its latest epoch); its
     altitude is ``h - geoid_sep_m`` with ``geoid_sep_m`` in field 11. With the separation unknown
@@ -135,6 +137,30 @@ def solution_sentences(sol: Solution, fix: GnssFix | None, *, talker: str = "GN"
         "ZDA": lambda: nb.build_zda(utc, talker=talker),
     }
     return [build[name]() for name in sentences]
+
+
+def write_nmea_file(path, solutions, fixes=(), *, week: int = 0, talker: str = "GN",
+                    sentences=SENTENCES) -> int:
+    """Solutions as an NMEA 0183 log (``export --format nmea``: what photo geotaggers and
+    trajectory viewers take), one epoch of ``sentences`` per solution, CR LF, UTC from the leap
+    seconds in force at each date. ``fixes``: the receiver's, time-ordered; the latest at or
+    before a solution (within 2 s) gives GGA's quality, satellites, HDOP, correction age and the
+    geoid separation, as live; without one GGA says quality 1 while aided. Returns the epochs
+    written."""
+    fixes = list(fixes)
+    times = [f.t for f in fixes]
+    geoid = GeoidSeparation(None)
+    count = 0
+    with open(path, "wb") as fh:
+        for sol in solutions:
+            i = bisect.bisect_right(times, sol.t + 1e-6) - 1
+            fix = fixes[i] if i >= 0 and sol.t - fixes[i].t <= 2.0 else None
+            lines = solution_sentences(sol, fix, talker=talker, geoid_sep_m=geoid.update(fix),
+                                       sentences=sentences, week=week, leap_seconds=None)
+            if lines:
+                fh.write(b"".join(lines))
+                count += 1
+    return count
 
 
 _MODE = {FixQuality.GPS: "A", FixQuality.DGPS: "D", FixQuality.PPS: "P",
