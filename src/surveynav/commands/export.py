@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "--lever-arm=-1.5,0,0)")
     parser.add_argument("--gps-week", type=non_negative_int, default=None, metavar="WEEK",
                         help="GPS week of times given in seconds of the week (data sets and their "
-                             "CSVs), for the UTC dates in CSV, GeoJSON and KML (default: the data "
+                             "CSVs), for the UTC dates in CSV, GeoJSON, KML and NMEA (default: the data "
                              "set's [source] gps_week; MCAP logs carry full GPS time)")
 
 
