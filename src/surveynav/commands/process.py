@@ -46,20 +46,23 @@ def default_solution_csv(path: Path, name: str) -> Path:
     return path.with_name(f"{path.stem}_solution_{name}.csv")
 
 
+def _warn(command: str, messages) -> None:
+    for message in messages:
+        print(f"surveynav {command}: warning: {message}", file=sys.stderr)
+
+
 def warn_windows(command: str, windows, solutions, t0: float) -> None:
     """Say on stderr which requested windows fall (partly) outside the navigation."""
     from ..evaluate import window_warnings
 
-    for message in window_warnings(windows, solutions, t0):
-        print(f"surveynav {command}: warning: {message}", file=sys.stderr)
+    _warn(command, window_warnings(windows, solutions, t0))
 
 
 def warn_truth(command: str, truth, solutions, figures: dict) -> None:
     """Say on stderr why a run given a truth has no accuracy figures."""
     from ..evaluate import truth_warnings
 
-    for message in truth_warnings(truth, solutions, figures):
-        print(f"surveynav {command}: warning: {message}", file=sys.stderr)
+    _warn(command, truth_warnings(truth, solutions, figures))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
